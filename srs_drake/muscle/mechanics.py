@@ -1,0 +1,287 @@
+"""Vectorized muscle-tendon mechanics: explicit dynamics and static equilibrium.
+
+Given the normalized tendon force ``F~T`` (the state), the MTU length ``lMT``
+and velocity ``vMT``, and the activation ``a`` of N muscles, SPEC section 2.4::
+
+    lT~   = fT^-1(F~T)                              tendon length (curves)
+    lM    = sqrt((lMT - lTs lT~)^2 + h^2)          constant thickness h = lM0 sin(alpha0)
+    cos a = (lMT - lTs lT~) / lM
+    fV    = (F~T / cos a - fPE(lM~) - F~SRS) / (a_CE fL(lM~))     force balance
+    vM    = vmax lM0 fV^-1(fV)
+    dF~T/dt = fT'(lT~) (vMT - vM / cos a) / lTs = kT (F~T + c3) (vMT - vM / cos a) / lTs
+
+with ``F~SRS = gamma a_b fL(lM~) s(dl~)``, ``dl~ = (lM - lM_ref)/lM0`` (module
+``srs``).
+
+Activation going to zero. The force balance divides by ``a_CE fL``. The
+contractile element uses ``a_CE = max(a, a_min)`` with a per-muscle minimum
+activation ``a_min`` (default 0.01, the ``minimum_activation`` of the
+gait10dof18musc muscles in OpenSim). Below ``a_min`` the active force is that
+of ``a_min``; the SRS element uses the onset activation ``a_b`` itself and so
+vanishes with it. The explicit dynamics are therefore finite for every
+``a`` in [0, 1].
+
+Numerical guards, active only outside the physical domain (where an
+error-controlled integrator rejects the step): ``F~T + c3`` is floored at
+``1e-4`` (the tendon curve's inverse is a log), the fiber's length along the
+tendon is floored at ``0.01 lM0``, and ``(fV - d4)/d1`` is clipped to
+``[-6, 6]`` (|v~| below about 25), so the derivatives stay finite.
+
+Functions take parameters as any object with the attributes of
+``MuscleParameters`` (arrays of shape (N,)); they work on float arrays and,
+except for the ``partials`` option and ``static_equilibrium``, on arrays of
+``AutoDiffXd`` or ``Expression``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from srs_drake.muscle import curves
+from srs_drake.muscle._ops import clip, maximum
+from srs_drake.muscle.srs import srs_stretch, srs_stretch_derivative
+
+TENDON_FORCE_OFFSET_FLOOR = 1e-4
+FIBER_PROJECTION_FLOOR = 0.01
+FV_ARGUMENT_LIMIT = 6.0
+
+
+class MuscleSolution(NamedTuple):
+    """Everything the explicit dynamics compute, per muscle (arrays (N,))."""
+
+    normalized_tendon_force: np.ndarray
+    tendon_length: np.ndarray  # m
+    fiber_length: np.ndarray  # m
+    cos_pennation: np.ndarray
+    sin_pennation: np.ndarray
+    active_force_length: np.ndarray  # fL(lM~)
+    passive_force: np.ndarray  # fPE(lM~), normalized
+    srs_force: np.ndarray  # F_SRS / F0
+    force_velocity: np.ndarray  # fV
+    contractile_activation: np.ndarray  # a_CE
+    fiber_velocity: np.ndarray  # m/s, + lengthening
+    tendon_velocity: np.ndarray  # m/s
+    normalized_tendon_force_derivative: np.ndarray  # dF~T/dt, 1/s
+
+
+class DynamicsPartials(NamedTuple):
+    """Diagonal partials of dF~T/dt with respect to each muscle's own inputs."""
+
+    d_tendon_force: np.ndarray  # d(dF~T/dt)/dF~T, 1/s
+    d_mtu_length: np.ndarray  # 1/(m s)
+    d_mtu_velocity: np.ndarray  # 1/m
+    d_activation: np.ndarray  # 1/s
+
+
+def fiber_thickness(p) -> np.ndarray:
+    """Constant fiber "thickness" ``h = lM0 sin(alpha0)`` [m]."""
+    return p.optimal_fiber_length * np.sin(p.pennation_angle_at_optimal)
+
+
+def tendon_length_from_force(normalized_tendon_force, p):
+    """``lT = lTs fT^-1(F~T)`` [m], with the log's argument floored (module doc)."""
+    q = maximum(normalized_tendon_force + curves.TENDON_C3, TENDON_FORCE_OFFSET_FLOOR)
+    return p.tendon_slack_length * (
+        curves.TENDON_C2 + np.log(q / curves.TENDON_C1) / p.tendon_stiffness
+    )
+
+
+def fiber_geometry(mtu_length, tendon_length, p):
+    """Fiber length and pennation from ``lM cos(alpha) = lMT - lT``, ``lM sin(alpha) = h``.
+
+    Returns ``(lM, cos(alpha), sin(alpha))``.
+    """
+    h = fiber_thickness(p)
+    along = maximum(mtu_length - tendon_length, FIBER_PROJECTION_FLOOR * p.optimal_fiber_length)
+    lM = np.sqrt(along * along + h * h)
+    return lM, along / lM, h / lM
+
+
+def solve(normalized_tendon_force, mtu_length, mtu_velocity, activation, p) -> MuscleSolution:
+    """Explicit muscle-tendon dynamics (module doc) for any supported scalar type."""
+    F = normalized_tendon_force
+    lT = tendon_length_from_force(F, p)
+    lM, cos_a, sin_a = fiber_geometry(mtu_length, lT, p)
+    lM0 = p.optimal_fiber_length
+    x = lM / lM0
+    fl = curves.active_force_length(x)
+    fpe = curves.passive_force_length(x)
+    stretch = (lM - p.srs_reference_fiber_length) / lM0
+    fsrs = p.srs_gamma * p.onset_activation * fl * srs_stretch(
+        stretch, p.srs_delta, p.srs_smoothing_width
+    )
+    a_ce = maximum(activation, p.min_activation)
+    fv = (F / cos_a - fpe - fsrs) / (a_ce * fl)
+    y = clip((fv - curves.FV_D4) / curves.FV_D1, -FV_ARGUMENT_LIMIT, FV_ARGUMENT_LIMIT)
+    v_norm = (np.sinh(y) - curves.FV_D3) / curves.FV_D2
+    vM = v_norm * p.max_contraction_velocity * lM0
+    vT = mtu_velocity - vM / cos_a
+    q = maximum(F + curves.TENDON_C3, TENDON_FORCE_OFFSET_FLOOR)
+    dF = p.tendon_stiffness * q * vT / p.tendon_slack_length
+    return MuscleSolution(F, lT, lM, cos_a, sin_a, fl, fpe, fsrs, fv, a_ce, vM, vT, dF)
+
+
+def solve_with_partials(
+    normalized_tendon_force: np.ndarray,
+    mtu_length: np.ndarray,
+    mtu_velocity: np.ndarray,
+    activation: np.ndarray,
+    p,
+) -> tuple[MuscleSolution, DynamicsPartials]:
+    """``solve`` for floats, plus the analytic partials of ``dF~T/dt``.
+
+    Each muscle's derivative depends only on its own state and inputs, so the
+    Jacobian is diagonal in each argument; the partials are its diagonals.
+    The guards of the module doc have zero slope where they are active.
+    """
+    F = np.asarray(normalized_tendon_force, dtype=float)
+    lMT = np.asarray(mtu_length, dtype=float)
+    vMT = np.asarray(mtu_velocity, dtype=float)
+    a = np.asarray(activation, dtype=float)
+    lM0 = p.optimal_fiber_length
+    lTs = p.tendon_slack_length
+    kT = p.tendon_stiffness
+    vmax_l = p.max_contraction_velocity * lM0
+
+    q_raw = F + curves.TENDON_C3
+    q_live = q_raw > TENDON_FORCE_OFFSET_FLOOR
+    q = np.where(q_live, q_raw, TENDON_FORCE_OFFSET_FLOOR)
+    lT = lTs * (curves.TENDON_C2 + np.log(q / curves.TENDON_C1) / kT)
+    dlT_dF = np.where(q_live, lTs / (kT * q), 0.0)
+
+    h = fiber_thickness(p)
+    along_raw = lMT - lT
+    along_floor = FIBER_PROJECTION_FLOOR * lM0
+    along_live = along_raw > along_floor
+    along = np.where(along_live, along_raw, along_floor)
+    lM = np.sqrt(along * along + h * h)
+    cos_a = along / lM
+    sin_a = h / lM
+    # d(along)/dF = -dlT/dF and d(along)/dlMT = 1 where the floor is inactive.
+    dw_dF = np.where(along_live, -dlT_dF, 0.0)
+    dw_dl = along_live.astype(float)
+    dcos_dw = h * h / (lM * lM * lM)
+
+    x = lM / lM0
+    fl = curves.active_force_length(x)
+    dfl_dlM = curves.active_force_length_derivative(x) / lM0
+    fpe = curves.passive_force_length(x)
+    dfpe_dlM = curves.passive_force_length_derivative(x) / lM0
+    stretch = (lM - p.srs_reference_fiber_length) / lM0
+    width = p.srs_smoothing_width
+    s = srs_stretch(stretch, p.srs_delta, width)
+    ds_dlM = srs_stretch_derivative(stretch, p.srs_delta, width) / lM0
+    k_srs = p.srs_gamma * p.onset_activation
+    fsrs = k_srs * fl * s
+    dfsrs_dlM = k_srs * (dfl_dlM * s + fl * ds_dlM)
+
+    a_live = a > p.min_activation
+    a_ce = np.where(a_live, a, p.min_activation)
+    num = F / cos_a - fpe - fsrs
+    den = a_ce * fl
+    fv = num / den
+
+    y_raw = (fv - curves.FV_D4) / curves.FV_D1
+    y_live = np.abs(y_raw) < FV_ARGUMENT_LIMIT
+    y = np.clip(y_raw, -FV_ARGUMENT_LIMIT, FV_ARGUMENT_LIMIT)
+    v_norm = (np.sinh(y) - curves.FV_D3) / curves.FV_D2
+    dvM_dfv = np.where(y_live, vmax_l * np.cosh(y) / (curves.FV_D1 * curves.FV_D2), 0.0)
+    vM = v_norm * vmax_l
+    vT = vMT - vM / cos_a
+    dF = kT * q * vT / lTs
+    sol = MuscleSolution(F, lT, lM, cos_a, sin_a, fl, fpe, fsrs, fv, a_ce, vM, vT, dF)
+
+    def d_fdot(dw, d_num_extra, d_den_extra, dq):
+        """Chain rule for one argument, given d(along), extra direct partials."""
+        dlM = cos_a * dw
+        dcos = dcos_dw * dw
+        dnum = d_num_extra - F / (cos_a * cos_a) * dcos - (dfpe_dlM + dfsrs_dlM) * dlM
+        dden = d_den_extra + a_ce * dfl_dlM * dlM
+        dfv = (dnum - fv * dden) / den
+        dvT = -(dvM_dfv * dfv) / cos_a + vM / (cos_a * cos_a) * dcos
+        return kT / lTs * (dq * vT + q * dvT)
+
+    zero = np.zeros_like(F)
+    d_F = d_fdot(dw_dF, 1.0 / cos_a, zero, q_live.astype(float))
+    d_l = d_fdot(dw_dl, zero, zero, zero)
+    d_v = kT * q / lTs
+    dfv_da = -fv * np.where(a_live, fl, 0.0) / den
+    d_a = kT / lTs * q * (-(dvM_dfv * dfv_da) / cos_a)
+    return sol, DynamicsPartials(d_F, d_l, np.broadcast_to(d_v, F.shape).copy(), d_a)
+
+
+def isometric_fiber_force_along_tendon(normalized_tendon_force, mtu_length, activation, p):
+    """``(a_CE fL + fPE + F~SRS) cos(alpha)`` at zero fiber velocity with the SRS
+    reference at the current fiber length (``fV(0) = 1``; see ``curves``).
+
+    Static equilibrium is the root of this minus ``F~T``. Returns
+    ``(fiber force along tendon, fiber length)``.
+    """
+    lT = tendon_length_from_force(normalized_tendon_force, p)
+    lM, cos_a, _ = fiber_geometry(mtu_length, lT, p)
+    x = lM / p.optimal_fiber_length
+    fl = curves.active_force_length(x)
+    fsrs = p.srs_gamma * p.onset_activation * fl * srs_stretch(
+        np.zeros_like(lM), p.srs_delta, p.srs_smoothing_width
+    )
+    a_ce = maximum(activation, p.min_activation)
+    return (a_ce * fl + curves.passive_force_length(x) + fsrs) * cos_a, lM
+
+
+EQUILIBRIUM_FORCE_BRACKET = (-0.2, 5.0)
+
+
+def static_equilibrium(mtu_length, activation, p, *, names=None) -> np.ndarray:
+    """Normalized tendon force at static equilibrium (zero fiber velocity).
+
+    Solves ``(a_CE fL + fPE + F~SRS) cos(alpha) = F~T`` for each muscle by
+    bisection on ``F~T`` in [-0.2, 5], with the SRS reference at the fiber
+    length found and the onset activation equal to ``activation`` (the
+    reference is captured there, so the exact law contributes nothing and the
+    smooth law its small offset ``s_w(0)``). Floats only.
+
+    Raises ``ValueError`` naming the muscle when the bracket has no sign
+    change (an MTU so long that the passive force alone exceeds 5 F0).
+    """
+    lMT = np.asarray(mtu_length, dtype=float)
+    a = np.asarray(activation, dtype=float)
+    p_eq = _with_onset_activation(p, a)
+    lo = np.full(lMT.shape, EQUILIBRIUM_FORCE_BRACKET[0])
+    hi = np.full(lMT.shape, EQUILIBRIUM_FORCE_BRACKET[1])
+    f_hi = isometric_fiber_force_along_tendon(hi, lMT, a, p_eq)[0] - hi
+    if np.any(f_hi > 0):
+        i = int(np.flatnonzero(f_hi > 0)[0])
+        name = names[i] if names is not None else f"#{i}"
+        raise ValueError(
+            f"muscle {name!r}: no static equilibrium below 5 F0 at mtu_length "
+            f"{lMT[i]:.6g} m (passive fiber force too large)"
+        )
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        r = isometric_fiber_force_along_tendon(mid, lMT, a, p_eq)[0] - mid
+        positive = r > 0
+        lo = np.where(positive, mid, lo)
+        hi = np.where(positive, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+class _Override:
+    """Attribute view of parameters with some fields replaced (no validation)."""
+
+    def __init__(self, base, **fields):
+        self._base = base
+        self.__dict__.update(fields)
+
+    def __getattr__(self, name):
+        return getattr(self._base, name)
+
+
+def _with_onset_activation(p, a):
+    return _Override(p, onset_activation=np.asarray(a, dtype=float))
+
+
+def with_fields(p, **fields):
+    """Parameters ``p`` seen with some fields replaced, without copying or validating."""
+    return _Override(p, **fields)

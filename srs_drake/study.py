@@ -1,0 +1,109 @@
+"""``srs-drake study``: every analysis of the package, into one report.
+
+Now: the stretch test (SPEC section 6) at activation 0.1 and at a low
+activation. Each analysis writes its own files into the output folder; the
+report ``report.md`` embeds their figures and key numbers. Progress goes to
+stderr.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from srs_drake import provenance
+from srs_drake.stretch import StretchProtocol, run_stretch_protocol, summarize
+from srs_drake.stretch_output import write_stretch_outputs
+
+
+@dataclass(frozen=True)
+class StudyOptions:
+    out: Path
+    activation: float = 0.1
+    low_activation: float = 0.03
+    muscle: str = "soleus_r"
+
+
+def _progress(message: str) -> None:
+    print(f"[srs-drake study] {message}", file=sys.stderr, flush=True)
+
+
+def _stretch_section(opts: StudyOptions) -> tuple[list[str], dict]:
+    lines = ["## Stretch test", ""]
+    lines += [
+        f"One muscle-tendon unit ({opts.muscle}) starts in static equilibrium with its fiber at "
+        "the optimal length, then the MTU is stretched at constant speed for 50 ms and held "
+        "for 100 ms (SPEC section 6). Solid lines: with SRS; dashed: without (gamma = 0, "
+        "same Diagram). Speeds are in optimal fiber lengths per second.",
+        "",
+    ]
+    numbers = {}
+    for activation in (opts.activation, opts.low_activation):
+        stem = f"stretch_a{activation:g}"
+        _progress(f"stretch test, activation {activation:g}")
+        start = time.perf_counter()
+        result = run_stretch_protocol(StretchProtocol(muscle=opts.muscle, activation=activation))
+        wall = time.perf_counter() - start
+        write_stretch_outputs(result, opts.out, stem=stem, wall_seconds=wall)
+        rows = summarize(result)
+        numbers[stem] = rows
+        lines += [f"### Activation {activation:g}", "", f"![stretch test, activation "
+                  f"{activation:g}]({stem}.png)", ""]
+        lines += [
+            "| SRS | speed [lM0/s] | pre-stretch force [N] | force ratio, end of ramp | "
+            "fiber stretch, end of ramp | crosses δ at [ms] | tendon share of stretch | "
+            "SRS force, end of ramp [N] |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for r in rows:
+            crossing = (f"{r['crossing_time_s'] * 1e3:.1f}" if r["crossing_time_s"] is not None
+                        else "not reached")
+            lines.append(
+                f"| {'yes' if r['srs'] else 'no'} | {r['speed_lM0_per_s']:g} | "
+                f"{r['pre_stretch_tendon_force_N']:.1f} | {r['force_ratio_end_of_ramp']:.3f} | "
+                f"{r['fiber_stretch_end_of_ramp']:.4f} | {crossing} | "
+                f"{r['tendon_share_of_stretch']:.2f} | {r['srs_force_end_of_ramp_N']:.1f} |"
+            )
+        srs_rows = [r for r in rows if r["srs"]]
+        crossed = [r["speed_lM0_per_s"] for r in srs_rows if r["crossing_time_s"] is not None]
+        delta = srs_rows[0]["critical_stretch"] if srs_rows else float("nan")
+        if srs_rows:
+            verdict = (
+                "no ramp reaches" if not crossed else
+                "all ramps reach" if len(crossed) == len(srs_rows) else
+                f"only the {', '.join(f'{c:g}' for c in crossed)} lM0/s ramp reaches"
+            )
+            shares = [r["tendon_share_of_stretch"] for r in srs_rows]
+            lines += ["", f"With SRS, {verdict} the critical stretch δ = {delta:.2e} within the "
+                      f"ramp; the tendon takes {min(shares):.0%}–{max(shares):.0%} of the "
+                      "imposed stretch.", ""]
+        lines += [f"Files: `{stem}.csv`, `{stem}.json` (protocol, parameters, versions), "
+                  f"`{stem}.png`. Wall time {wall:.2f} s.", ""]
+    return lines, numbers
+
+
+def run_study(opts: StudyOptions) -> Path:
+    """Run every analysis and write ``report.md``; returns its path."""
+    out = Path(opts.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    stretch_lines, stretch_numbers = _stretch_section(opts)
+    v = provenance.versions()
+    lines = [
+        "# srs-drake study report",
+        "",
+        f"srs-drake {v['srs-drake']}, drake {v['drake']}, numpy {v['numpy']}, "
+        f"Python {v['python']} ({v['platform']}).",
+        f"Command: `{provenance.command_line()}`.",
+        "",
+        *stretch_lines,
+        f"Total wall time: {time.perf_counter() - start:.1f} s.",
+        "",
+    ]
+    report = provenance.write_text(out / "report.md", "\n".join(lines))
+    provenance.write_json(out / "study.json", {"stretch": stretch_numbers, "versions": v,
+                                               "command": provenance.command_line()})
+    _progress(f"wrote {report}")
+    return report

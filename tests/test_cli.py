@@ -1,0 +1,65 @@
+"""The command line: stretch and study."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from srs_drake.cli import main
+from srs_drake.stretch import CSV_COLUMNS
+from srs_drake.stretch_output import read_stretch_csv
+
+
+def test_stretch_writes_csv_png_json(tmp_path, capsys):
+    assert main(["stretch", "--out", str(tmp_path), "--speed", "0.8", "--speed", "0.2",
+                 "--hold", "0.02"]) == 0
+    header = (tmp_path / "stretch.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header) == CSV_COLUMNS
+    table = read_stretch_csv(tmp_path / "stretch.csv")
+    assert set(table["srs"]) == {0.0, 1.0}
+    assert set(table["speed"]) == {0.8, 0.2}
+    for srs in (0, 1):
+        for speed in (0.8, 0.2):
+            rows = (table["srs"] == srs) & (table["speed"] == speed)
+            assert table["time"][rows][0] == 0.0
+            assert table["time"][rows][-1] == pytest.approx(0.07)
+            assert table["force_ratio"][rows][0] == 1.0
+    assert (tmp_path / "stretch.png").stat().st_size > 10_000
+    meta = json.loads((tmp_path / "stretch.json").read_text())
+    assert meta["protocol"]["muscle"] == "soleus_r"
+    assert meta["versions"]["drake"]
+    assert "soleus_r" in meta["muscle_parameters"]["names"]
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_stretch_no_srs_and_options(tmp_path):
+    assert main(["stretch", "--out", str(tmp_path), "--no-srs", "--muscle", "tib_ant_r",
+                 "--activation", "0.05", "--ramp-duration", "0.02", "--hold", "0.01"]) == 0
+    table = read_stretch_csv(tmp_path / "stretch.csv")
+    assert set(table["srs"]) == {0.0}
+    assert np.all(table["srs_force"] == 0.0)
+    assert table["time"].max() == pytest.approx(0.03)
+
+
+def test_bad_options_fail_clearly_and_write_nothing(tmp_path, capsys):
+    assert main(["stretch", "--out", str(tmp_path / "x"), "--muscle", "soleus"]) == 2
+    assert "unknown muscle 'soleus'" in capsys.readouterr().err
+    assert main(["stretch", "--out", str(tmp_path / "y"), "--activation", "2"]) == 2
+    assert "activation" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_console_script_study(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "srs_drake.cli", "study", "--out",
+                           str(tmp_path)], capture_output=True, text=True, check=True)
+    assert "[srs-drake study]" in proc.stderr
+    report = (tmp_path / "report.md").read_text()
+    for stem in ("stretch_a0.1", "stretch_a0.03"):
+        assert f"]({stem}.png)" in report
+        assert (tmp_path / f"{stem}.png").exists()
+        assert (tmp_path / f"{stem}.csv").exists()
+    assert "only the 0.8 lM0/s ramp reaches" in report
+    data = json.loads((tmp_path / "study.json").read_text())
+    assert set(data["stretch"]) == {"stretch_a0.1", "stretch_a0.03"}

@@ -10,6 +10,7 @@ method; ``maximum``/``minimum`` compare with ``bool()``, which a symbolic
 from __future__ import annotations
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.symbolic import Expression, Variable
 from pydrake.symbolic import max as _sym_max
 from pydrake.symbolic import min as _sym_min
@@ -80,3 +81,19 @@ def minimum(x, y):
 def clip(x, lower, upper):
     """Elementwise ``min(max(x, lower), upper)``."""
     return minimum(maximum(x, lower), upper)
+
+
+def float_values(x):
+    """Float values of a float/AutoDiffXd/Expression array; None if symbolic."""
+    arr = np.asarray(x)
+    if arr.dtype != object:
+        return arr.astype(float)
+    first = arr.flat[0] if arr.size else None
+    if isinstance(first, AutoDiffXd):
+        return ExtractValue(arr.reshape(-1)).reshape(arr.shape)
+    if isinstance(first, Expression):
+        try:
+            return np.array([e.Evaluate() for e in arr.flat]).reshape(arr.shape)
+        except RuntimeError:
+            return None
+    return arr.astype(float)

@@ -6,7 +6,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from srs_drake.muscle import mechanics
+from srs_drake.muscle import curves, mechanics
+from srs_drake.muscle._ops import float_values
+from srs_drake.muscle.srs import srs_stretch
 from srs_drake.muscle.validation import as_muscle_vector, check_activation, check_mtu_length
 
 
@@ -54,10 +56,8 @@ def equilibrate(system, context, activation=None, mtu_length=None) -> Equilibriu
         activation = system.GetInputPort("activation").Eval(context)
     if mtu_length is None:
         mtu_length = system.GetInputPort("mtu_length").Eval(context)
-    from srs_drake.muscle.system import _float_values
-
     params = system.get_parameters(context)
-    eq = equilibrium_state(_float_values(mtu_length), _float_values(activation), params)
+    eq = equilibrium_state(float_values(mtu_length), float_values(activation), params)
     system.set_parameters(context, params, srs_reference_fiber_length=eq.fiber_length,
                           onset_activation=eq.activation)
     system.set_normalized_tendon_force(context, eq.normalized_tendon_force)
@@ -81,9 +81,6 @@ def mtu_length_for_fiber_length(fiber_length, activation, parameters) -> np.ndar
         raise ValueError(f"muscle {names[i]!r}: fiber_length {lM[i]:.6g} m is not longer than "
                          f"the fiber thickness {h[i]:.6g} m")
     cos_a = np.sqrt(1.0 - (h / lM) ** 2)
-    from srs_drake.muscle import curves
-    from srs_drake.muscle.srs import srs_stretch
-
     x = lM / parameters.optimal_fiber_length
     fl = curves.active_force_length(x)
     fsrs = parameters.srs_gamma * a * fl * srs_stretch(np.zeros_like(x), parameters.srs_delta,

@@ -280,8 +280,3 @@ class _Override:
 
 def _with_onset_activation(p, a):
     return _Override(p, onset_activation=np.asarray(a, dtype=float))
-
-
-def with_fields(p, **fields):
-    """Parameters ``p`` seen with some fields replaced, without copying or validating."""
-    return _Override(p, **fields)

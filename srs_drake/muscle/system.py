@@ -36,13 +36,13 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.common.value import AbstractValue
-from pydrake.symbolic import Expression
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.muscle import mechanics
+from srs_drake.muscle._ops import float_values as _float_values
 from srs_drake.muscle.parameters import FIELD_NAMES, MuscleParameters
-from srs_drake.muscle.validation import check_inputs
+from srs_drake.muscle.validation import as_muscle_vector, check_finite, check_inputs
 
 INPUT_PORTS = ("activation", "mtu_length", "mtu_velocity")
 OUTPUT_PORTS = (
@@ -204,8 +204,7 @@ def MuscleTendonUnits_(T):
 
         # -- state ---------------------------------------------------------
         def set_normalized_tendon_force(self, context, value) -> None:
-            from srs_drake.muscle.validation import as_muscle_vector, check_finite
-
+            """Set the state (validated: one finite value per muscle)."""
             arr = as_muscle_vector(_float_values(value), self._defaults.names,
                                    "normalized_tendon_force")
             check_finite(arr, self._defaults.names, "normalized_tendon_force")
@@ -294,22 +293,6 @@ class _FloatView:
 
     def __getattr__(self, name):
         return _float_values(getattr(self._p, name))
-
-
-def _float_values(x):
-    """Float values of a float/AutoDiffXd/Expression array; None if symbolic."""
-    arr = np.asarray(x)
-    if arr.dtype != object:
-        return arr.astype(float)
-    first = arr.flat[0] if arr.size else None
-    if isinstance(first, AutoDiffXd):
-        return ExtractValue(arr.reshape(-1)).reshape(arr.shape)
-    if isinstance(first, Expression):
-        try:
-            return np.array([e.Evaluate() for e in arr.flat]).reshape(arr.shape)
-        except RuntimeError:
-            return None
-    return arr.astype(float)
 
 
 def _to_T(T, values):

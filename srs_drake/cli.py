@@ -81,6 +81,127 @@ def _run_study(args) -> int:
     return 0
 
 
+def _assignments(items, what: str) -> dict[str, float]:
+    out = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"{what} {item!r}: expected NAME=VALUE")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"{what} {item!r}: {value!r} is not a number") from None
+    return out
+
+
+def _add_import_osim(sub) -> None:
+    p = sub.add_parser("import-osim", help="turn an OpenSim .osim model into an srs-drake model",
+                       description="Read an OpenSim 4 model (no OpenSim needed) and write "
+                       "DIR/model.sdf (Drake Parser), DIR/muscles.json and DIR/model.json.")
+    p.add_argument("file", type=Path, help="the .osim file")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--name", help="model name (default: the file's stem)")
+    p.add_argument("--root", default="ground",
+                   help="ground (default), weld:<body> or platform:<body>")
+    p.add_argument("--keep-bodies", nargs="+", metavar="BODY",
+                   help="bodies to keep (default all); muscles on removed bodies are dropped")
+    p.add_argument("--muscles", nargs="+", metavar="MUSCLE", help="muscles to keep")
+    p.add_argument("--lock", action="append", metavar="COORD=DEG",
+                   help="weld a coordinate at a value (deg, or m for translations)")
+    p.add_argument("--mass-scale", action="append", metavar="BODY=X")
+    p.add_argument("--force-scale", action="append", metavar="MUSCLE=X",
+                   help="scale a muscle's max isometric force ('*' for all)")
+    p.add_argument("--skip-unsupported", action="store_true",
+                   help="leave out unsupported elements (listed in a warning) instead of failing")
+    p.set_defaults(func=_run_import_osim)
+
+
+def _run_import_osim(args) -> int:
+    import math
+    import warnings
+
+    from srs_drake.musculoskeletal.model_files import write_model_directory
+    from srs_drake.osim.drake_model import BuildOptions, build_spec
+    from srs_drake.osim.reader import read_osim
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        osim = read_osim(args.file, skip_unsupported=args.skip_unsupported)
+    for w in caught:
+        print(f"srs-drake import-osim: warning: {w.message}", file=sys.stderr)
+    locks = {}
+    for name, value in _assignments(args.lock, "--lock").items():
+        if name not in osim.coordinates:
+            raise ValueError(f"--lock: unknown coordinate {name!r} in {args.file.name}")
+        rotational = osim.coordinates[name].motion_type == "rotational"
+        locks[name] = math.radians(value) if rotational else value
+    options = BuildOptions(
+        name=args.name or args.file.stem,
+        root=args.root,
+        keep_bodies=tuple(args.keep_bodies) if args.keep_bodies else None,
+        muscles=tuple(args.muscles) if args.muscles else None,
+        lock=locks,
+        mass_scale=_assignments(args.mass_scale, "--mass-scale"),
+        force_scale=_assignments(args.force_scale, "--force-scale"),
+    )
+    spec = build_spec(osim, options)
+    paths = write_model_directory(spec, osim, args.out, f"srs-drake import-osim {args.file.name}")
+    print(f"wrote {paths['sdf']}, {paths['muscles']}, {paths['model']}: {len(spec.links)} links, "
+          f"{sum(j.coordinate is not None for j in spec.joints)} degrees of freedom, "
+          f"{len(spec.muscles)} muscles")
+    if spec.dropped_muscles:
+        print(f"dropped {len(spec.dropped_muscles)} muscle(s) on removed bodies: "
+              f"{', '.join(spec.dropped_muscles)}")
+    for fit in spec.hinge_fits:
+        print(f"{fit.joint}: fixed-axis hinge, child origin within "
+              f"{fit.max_error_in_fit_range * 1e3:.2f} mm over the fit range "
+              "(muscle geometry exact)")
+    return 0
+
+
+def _add_model_info(sub) -> None:
+    p = sub.add_parser("model-info", help="bodies, joints, coordinates, muscles, total mass")
+    p.add_argument("model", help="standing2d, leg3d, or a model folder")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_run_model_info)
+
+
+def _run_model_info(args) -> int:
+    import json
+
+    from srs_drake.musculoskeletal.info import format_model_info, model_info
+    from srs_drake.musculoskeletal.plant import load_model
+
+    info = model_info(load_model(args.model))
+    print(json.dumps(info, indent=2) if args.json else format_model_info(info))
+    return 0
+
+
+def _add_paths(sub) -> None:
+    p = sub.add_parser("paths", help="MTU lengths and moment arms at a pose")
+    p.add_argument("model", help="standing2d, leg3d, or a model folder")
+    p.add_argument("--pose", nargs="+", action="extend", metavar="COORD=DEG", default=[],
+                   help="coordinate values in deg (m for translations); others at defaults")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=_run_paths)
+
+
+def _run_paths(args) -> int:
+    import json
+
+    from srs_drake.musculoskeletal.info import format_path_table, parse_pose, path_table
+    from srs_drake.musculoskeletal.plant import load_model
+
+    model = load_model(args.model)
+    table = path_table(model, parse_pose(model, args.pose))
+    if args.json:
+        print(json.dumps({"mtu_length": table["mtu_length"], "moment_arm": table["moment_arm"],
+                          "pose_rad_or_m": table["pose"]}, indent=2))
+    else:
+        print(format_path_table(table))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="srs-drake",
@@ -89,6 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"srs-drake {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_stretch(sub)
+    _add_import_osim(sub)
+    _add_model_info(sub)
+    _add_paths(sub)
     _add_study(sub)
     return parser
 

@@ -1,0 +1,1 @@
+"""Musculoskeletal models in Drake: model files, plants, muscle paths, actuation."""

@@ -1,0 +1,39 @@
+"""``MuscleActuation``: tendon forces through moment arms to generalized forces.
+
+::
+
+    tendon_force [N]  (N)        -> | MuscleActuation | -> generalized_force (nv)
+    moment_arms  [m]  (N x nv)   -> |                 |
+
+``tau = R^T F_T``: with OpenSim's moment arms (``r = -dlMT/dq``) a muscle in
+tension pulls its coordinates toward shorter muscle length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+
+@TemplateSystem.define("MuscleActuation_")
+def MuscleActuation_(T):
+    class Impl(LeafSystem_[T]):
+        def _construct(self, num_muscles: int, num_velocities: int, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._n, self._nv = int(num_muscles), int(num_velocities)
+            self._force = self.DeclareVectorInputPort("tendon_force", self._n)
+            self._arms = self.DeclareVectorInputPort("moment_arms", self._n * self._nv)
+            self.DeclareVectorOutputPort("generalized_force", self._nv, self._calc)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._n, other._nv, converter=converter)
+
+        def _calc(self, context, output):
+            R = np.asarray(self._arms.Eval(context)).reshape(self._n, self._nv)
+            output.SetFromVector(R.T @ self._force.Eval(context))
+
+    return Impl
+
+
+MuscleActuation = MuscleActuation_[None]

@@ -1,0 +1,142 @@
+"""Summaries of a model for ``srs-drake model-info`` and ``srs-drake paths``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from srs_drake.musculoskeletal.paths import MusclePaths
+from srs_drake.musculoskeletal.plant import MusculoskeletalModel
+from srs_drake.musculoskeletal.posture import NON_BODY_LINKS, gravity_torques
+
+
+def model_info(model: MusculoskeletalModel) -> dict:
+    """Bodies, joints, coordinates, muscles, total mass (and standing data if any)."""
+    d = model.description
+    meta = d.meta
+    bodies = [b for b in meta["bodies"] if b["name"] not in NON_BODY_LINKS and b["mass"] > 0]
+    info = {
+        "name": d.name,
+        "directory": str(d.directory),
+        "source": meta.get("source"),
+        "total_mass_kg": float(sum(b["mass"] for b in bodies)),
+        "bodies": [{"name": b["name"], "mass_kg": b["mass"], "mass_center_m": b["mass_center"],
+                    "mass_scale": b["mass_scale"]} for b in bodies],
+        "massless_links": [b["name"] for b in meta["bodies"] if b["mass"] == 0],
+        "joints": meta["joints"],
+        "coordinates": [
+            {"name": c.name, "motion_type": c.motion_type, "default": c.default_value,
+             "range": list(c.range), "locked": c.locked,
+             **({"locked_value": c.value_if_locked} if c.locked else {})}
+            for c in d.coordinates
+        ],
+        "muscles": [
+            {"name": n, "max_isometric_force_N": float(p.max_isometric_force[i]),
+             "optimal_fiber_length_m": float(p.optimal_fiber_length[i]),
+             "tendon_slack_length_m": float(p.tendon_slack_length[i]),
+             "pennation_angle_at_optimal_rad": float(p.pennation_angle_at_optimal[i]),
+             "max_contraction_velocity_lM0_per_s": float(p.max_contraction_velocity[i])}
+            for p in [d.muscle_parameters] for i, n in enumerate(p.names)
+        ],
+        "hinge_approximations": meta.get("hinge_approximations", []),
+        "dropped_muscles": meta.get("dropped_muscles", []),
+    }
+    posture = meta.get("standing_posture")
+    if posture:
+        info["standing_posture"] = posture
+        info["gravity_torques_at_standing_posture_Nm"] = gravity_torques(
+            model, posture["coordinates_rad"])
+    return info
+
+
+def format_model_info(info: dict) -> str:
+    lines = [f"model {info['name']} (from {info['source']}; {info['directory']})", ""]
+    lines.append(f"bodies ({len(info['bodies'])}):")
+    for b in info["bodies"]:
+        scale = f"  (x{b['mass_scale']:g})" if b["mass_scale"] != 1 else ""
+        com = " ".join(f"{v:+.4f}" for v in b["mass_center_m"])
+        lines.append(f"  {b['name']:<12} {b['mass_kg']:9.4f} kg  com [{com}] m{scale}")
+    lines.append(f"total mass: {info['total_mass_kg']:.4f} kg")
+    lines.append("")
+    lines.append(f"joints ({len(info['joints'])}):")
+    for j in info["joints"]:
+        lines.append(f"  {j['name']:<22} {j['type']:<9} {j['parent']} -> {j['child']}")
+    lines.append("")
+    lines.append("coordinates (deg for rotations, m for translations):")
+    for c in info["coordinates"]:
+        k = math.degrees(1) if c["motion_type"] == "rotational" else 1.0
+        state = f"locked at {c['locked_value'] * k:g}" if c["locked"] else "free"
+        lines.append(f"  {c['name']:<20} {c['motion_type']:<13} default {c['default'] * k:8.3f} "
+                     f"range [{c['range'][0] * k:8.3f}, {c['range'][1] * k:8.3f}]  {state}")
+    lines.append("")
+    lines.append(f"muscles ({len(info['muscles'])}):  F0 [N]  lM0 [m]  lTs [m]  alpha0 [deg]")
+    for m in info["muscles"]:
+        lines.append(f"  {m['name']:<14} {m['max_isometric_force_N']:8.1f} "
+                     f"{m['optimal_fiber_length_m']:8.4f} {m['tendon_slack_length_m']:8.4f} "
+                     f"{math.degrees(m['pennation_angle_at_optimal_rad']):8.2f}")
+    for h in info["hinge_approximations"]:
+        lines.append("")
+        lines.append(f"approximation: {h['joint']} is a fixed-axis hinge; tibia origin within "
+                     f"{h['max_child_origin_error_in_fit_range_m'] * 1e3:.2f} mm of OpenSim's "
+                     "over the fit range (muscle geometry exact)")
+    if "standing_posture" in info:
+        p = info["standing_posture"]
+        angles = ", ".join(f"{k} {v:+.2f} deg" for k, v in p["coordinates_deg"].items())
+        lines += ["", f"quiet-standing posture: {angles}",
+                  f"  center of mass {p['com_anterior_of_ankle_m'] * 100:.2f} cm anterior of the "
+                  f"ankle, trunk lean {math.degrees(p['trunk_lean_rad']):+.2f} deg",
+                  "gravity torques at that posture (generalized gravity force, N m):"]
+        for k, v in info["gravity_torques_at_standing_posture_Nm"].items():
+            lines.append(f"  {k:<20} {v:+10.3f}")
+    return "\n".join(lines)
+
+
+def parse_pose(model: MusculoskeletalModel, items) -> dict[str, float]:
+    """``COORD=VALUE`` items: degrees for rotational coordinates, metres for translations."""
+    pose = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--pose {item!r}: expected COORD=VALUE")
+        info = model.description.coordinate(name.strip())
+        if info.locked:
+            raise ValueError(f"--pose {item!r}: coordinate {info.name!r} is locked in model "
+                             f"{model.name}")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--pose {item!r}: {value!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"--pose {item!r}: value must be finite")
+        pose[info.name] = math.radians(v) if info.motion_type == "rotational" else v
+    return pose
+
+
+def path_table(model: MusculoskeletalModel, pose: Mapping[str, float]) -> dict:
+    """MTU length and moment arms about every free coordinate at a pose."""
+    paths = MusclePaths(model.plant, model.description)
+    context = paths.CreateDefaultContext()
+    q = model.positions(pose)
+    paths.get_input_port().FixValue(context, np.r_[q, np.zeros(model.plant.num_velocities())])
+    length = paths.GetOutputPort("mtu_length").Eval(context)
+    arms = paths.moment_arm_matrix(context)
+    coords = model.free_coordinates()
+    return {
+        "pose": {c: float(q[model.position_index(c)]) for c in coords},
+        "mtu_length": {m: float(length[i]) for i, m in enumerate(model.description.muscle_names)},
+        "moment_arm": {m: {c: float(arms[i, model.velocity_index(c)]) for c in coords}
+                       for i, m in enumerate(model.description.muscle_names)},
+    }
+
+
+def format_path_table(table: dict) -> str:
+    coords = list(table["pose"])
+    header = f"{'muscle':<14} {'lMT [m]':>9} " + " ".join(f"{c:>16}" for c in coords)
+    lines = ["pose: " + ", ".join(f"{c}={v:.6g}" for c, v in table["pose"].items()),
+             "moment arms in m (r = -dlMT/dq)", header]
+    for m, length in table["mtu_length"].items():
+        lines.append(f"{m:<14} {length:9.5f} " + " ".join(
+            f"{table['moment_arm'][m][c]:16.5f}" for c in coords))
+    return "\n".join(lines)

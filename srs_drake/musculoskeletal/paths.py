@@ -1,0 +1,323 @@
+"""``MusclePaths``: muscle-tendon lengths, velocities and moment arms from the plant state.
+
+::
+
+    plant_state [q; v] -> | MusclePaths | -> mtu_length   [m]    (N)
+                                          -> mtu_velocity [m/s]  (N)
+                                          -> moment_arms  [m]    (N x nv, row-major)
+
+A muscle's path is the polyline through its active points, each fixed in a
+plant body frame: fixed points; conditional points, active while their
+coordinate is within their range; moving points, whose location in the body
+is a function of coordinates (each coordinate clamped to its range first, as
+OpenSim does). With ``p_k`` the active points in world and ``J_k`` their
+translational velocity Jacobians with respect to ``v``::
+
+    lMT = sum_k |p_k+1 - p_k|,   dlMT/dv = sum_k u_k^T (J_k+1 - J_k),
+    u_k = (p_k+1 - p_k) / |p_k+1 - p_k|,
+    moment_arms = -dlMT/dv,      mtu_velocity = dlMT/dv . v
+
+(for a revolute coordinate, ``v = qdot``, so the moment arm is ``-dlMT/dq``,
+OpenSim's definition). A moving point adds ``R_WB dp_B/dq_c`` to its Jacobian
+column of coordinate ``c``.
+
+Joints that the plant approximates by a fixed-axis hinge (the knee; see
+``srs_drake.osim.drake_model``) differ from OpenSim's by a translation
+``delta(q)`` of the bodies beyond them, expressed in the joint's plant-parent
+body P. Points on those bodies are moved by it, so that muscle geometry is
+exactly OpenSim's: ``p = p_plant + R_WP delta(q)``, and
+``J = J_plant - [R_WP delta]x J_w,P + R_WP delta'(q) e_q``. Kinematics come from the plant itself
+(``CalcPointsPositions``, ``CalcJacobianTranslationalVelocity``), one call of
+each per body, on a scratch plant context owned by this system (its outputs
+depend only on the input port).
+
+Scalar types: float and AutoDiffXd (through ``TemplateSystem``); the
+AutoDiffXd version evaluates an AutoDiffXd copy of the plant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.framework import LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from srs_drake.muscle._ops import float_values
+from srs_drake.musculoskeletal.model_files import ModelDescription
+
+
+class _PathLayout:
+    """Index arrays describing all path points, grouped by body (floats only)."""
+
+    def __init__(self, plant, description: ModelDescription):
+        self.n_muscles = len(description.muscle_names)
+        points = description.points
+        self.n_points = len(points)
+        self.muscle_of = np.array([p.muscle for p in points])
+        self.locations = np.array([p.location for p in points], dtype=float)
+        self.nq, self.nv = plant.num_positions(), plant.num_velocities()
+        coords = {c.name: c for c in description.coordinates}
+
+        def coordinate_slot(name):
+            """(q index, v index) of a free coordinate, or the locked value."""
+            c = coords[name]
+            if c.locked or not plant.HasJointNamed(name):
+                return None, None, c.value_if_locked
+            joint = plant.GetJointByName(name)
+            return joint.position_start(), joint.velocity_start(), None
+
+        self.bodies = []
+        for name in sorted({p.body for p in points}):
+            if not plant.HasBodyNamed(name):
+                raise ValueError(f"model {description.name}: a muscle path names body "
+                                 f"{name!r}, which the plant does not have")
+            idx = np.array([i for i, p in enumerate(points) if p.body == name])
+            moving = [i for i in idx if points[i].kind == "moving"]
+            self.bodies.append((plant.GetBodyByName(name), idx, moving))
+        self.conditional = []  # (point, q index or None, locked value, lo, hi)
+        self.moving = []  # (point, axis, function, q index, v index, locked, lo, hi)
+        for i, p in enumerate(points):
+            if p.kind == "conditional":
+                qi, _, fixed = coordinate_slot(p.coordinate)
+                self.conditional.append((i, qi, fixed, p.range[0], p.range[1]))
+            elif p.kind == "moving":
+                for axis, (name, fn, rng) in enumerate(zip(p.moving_coordinates, p.functions,
+                                                           p.coordinate_ranges)):
+                    qi, vi, fixed = coordinate_slot(name)
+                    self.moving.append((i, axis, fn, qi, vi, fixed, rng[0], rng[1]))
+        self.moving_points = sorted({m[0] for m in self.moving})
+        self.corrections = []  # (HingeCorrection, parent body, q index, v index, points)
+        for spec in description.geometry_corrections:
+            corr = HingeCorrection(spec)
+            qi, vi, _ = coordinate_slot(corr.coordinate)
+            if qi is None:
+                continue
+            idx = np.array([i for i, p in enumerate(points) if p.body in corr.outboard_bodies],
+                           dtype=int)
+            if idx.size:
+                self.corrections.append((corr, plant.GetBodyByName(corr.plant_parent), qi, vi,
+                                         idx))
+        corrected = [i for c in self.corrections for i in c[4]]
+        if len(corrected) != len(set(corrected)):
+            raise ValueError(f"model {description.name}: a path point lies beyond two "
+                             "hinge-approximated joints; not supported")
+
+        self._segments: dict[bytes, tuple] = {}
+
+    def active_mask(self, q_values: np.ndarray) -> np.ndarray:
+        mask = np.ones(self.n_points, dtype=bool)
+        for i, qi, fixed, lo, hi in self.conditional:
+            value = fixed if qi is None else q_values[qi]
+            mask[i] = lo <= value <= hi
+        return mask
+
+    def segments(self, mask: np.ndarray) -> tuple:
+        """(first, second, incidence) of the path segments for an active-point mask.
+
+        ``incidence`` (muscles x segments) sums segment values per muscle. A
+        pure function of the mask, memoized: only a few masks ever occur.
+        """
+        key = mask.tobytes()
+        found = self._segments.get(key)
+        if found is None:
+            active = np.flatnonzero(mask)
+            muscle = self.muscle_of[active]
+            same = muscle[1:] == muscle[:-1]
+            first, second = active[:-1][same], active[1:][same]
+            seg_muscle = muscle[1:][same]
+            incidence = np.zeros((self.n_muscles, seg_muscle.size))
+            incidence[seg_muscle, np.arange(seg_muscle.size)] = 1.0
+            found = (first, second, incidence)
+            self._segments[key] = found
+        return found
+
+
+def _skew(w):
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _rotation_about(axis, angle):
+    k = _skew(axis)
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+class HingeCorrection:
+    """``delta(q)`` of one hinge-approximated joint, in its plant-parent body (floats)."""
+
+    def __init__(self, spec: dict):
+        self.coordinate = spec["coordinate"]
+        self.forward = spec["direction"] == "forward"
+        self.plant_parent = spec["plant_parent"]
+        self.outboard_bodies = tuple(spec["outboard_bodies"])
+        self.axis = np.array(spec["axis"], dtype=float)
+        self.R_fixed = np.array(spec["R_fixed"], dtype=float)
+        self.center = np.array(spec["center"], dtype=float)
+        self.p0 = np.array(spec["p0"], dtype=float)
+        self.t_const = np.array(spec["translation_constant"], dtype=float)
+        from srs_drake.osim.functions import function_from_dict
+
+        self.t_axes = [(np.array(a["axis"], dtype=float), function_from_dict(a["function"]))
+                       for a in spec["translation_axes"]]
+        self.R_parent_offset = np.array(spec["R_parent_offset"], dtype=float)
+        self.R_child_offset = np.array(spec["R_child_offset"], dtype=float)
+        self._axis_cross = _skew(self.axis)
+
+    def delta(self, q: float) -> tuple[np.ndarray, np.ndarray]:
+        """``delta(q)`` and ``d delta/dq`` in the plant-parent body frame."""
+        t = self.t_const.copy()
+        dt = np.zeros(3)
+        for a, f in self.t_axes:
+            value, slope = f.scalar(q)
+            t += value * a
+            dt += slope * a
+        rot = _rotation_about(self.axis, q)
+        arm = rot @ (self.p0 - self.center)
+        h = self.center + arm
+        dh = self._axis_cross @ arm
+        if self.forward:
+            return self.R_parent_offset @ (t - h), self.R_parent_offset @ (dt - dh)
+        R = rot @ self.R_fixed
+        w, dw = h - t, dh - dt
+        M = self.R_child_offset @ R.T
+        return M @ w, M @ (dw - self._axis_cross @ w)
+
+
+def _moving_location(fn, q, lo, hi, is_float):
+    """Location component and its slope, at the coordinate clamped to [lo, hi]."""
+    qv = float(q) if is_float else q.value()
+    inside = lo <= qv <= hi
+    value, slope = fn.scalar(min(max(qv, lo), hi))
+    if not inside:
+        slope = 0.0
+    if is_float:
+        return value, slope
+    return AutoDiffXd(value, slope * q.derivatives()), slope
+
+
+@TemplateSystem.define("MusclePaths_")
+def MusclePaths_(T):
+    is_float = T is float
+
+    class Impl(LeafSystem_[T]):
+        """Muscle path geometry of a musculoskeletal plant (module doc)."""
+
+        def _construct(self, plant, description: ModelDescription, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._plant_float = plant
+            self._description = description
+            self._plant = plant if is_float else plant.ToScalarType[T]()
+            self._plant_context = self._plant.CreateDefaultContext()
+            self._layout = layout = _PathLayout(plant, description)
+            self._frames = [self._plant.get_body(body.index()).body_frame()
+                            for body, _, _ in layout.bodies]
+            self._world = self._plant.world_frame()
+            n = layout.n_muscles
+            self._state = self.DeclareVectorInputPort("plant_state", layout.nq + layout.nv)
+            self._cache = self.DeclareCacheEntry(
+                "muscle path geometry",
+                ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                              calc=self._calc_geometry),
+                {self._state.ticket()},
+            )
+            ticket = {self._cache.ticket()}
+            self.DeclareVectorOutputPort("mtu_length", n, self._calc_length,
+                                         prerequisites_of_calc=ticket)
+            self.DeclareVectorOutputPort("mtu_velocity", n, self._calc_velocity,
+                                         prerequisites_of_calc=ticket)
+            self.DeclareVectorOutputPort("moment_arms", n * layout.nv, self._calc_moment_arms,
+                                         prerequisites_of_calc=ticket)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._plant_float, other._description, converter=converter)
+
+        def muscle_names(self) -> tuple[str, ...]:
+            return self._description.muscle_names
+
+        def num_muscles(self) -> int:
+            return self._layout.n_muscles
+
+        def _calc_geometry(self, context, abstract_value):
+            layout = self._layout
+            x = self._state.Eval(context)
+            q, v = x[:layout.nq], x[layout.nq:]
+            q_values = q if is_float else float_values(q)
+            if not np.all(np.isfinite(q_values)):
+                bad = int(np.flatnonzero(~np.isfinite(q_values))[0])
+                raise ValueError(f"MusclePaths: plant_state position {bad} is not finite")
+            plant, ctx = self._plant, self._plant_context
+            plant.SetPositions(ctx, q)
+            dtype = float if is_float else object
+            locations = layout.locations.astype(dtype)
+            slopes = {}
+            for i, axis, fn, qi, vi, fixed, lo, hi in layout.moving:
+                coord = fixed if qi is None else q[qi]
+                value, slope = _moving_location(fn, coord, lo, hi, is_float or qi is None)
+                locations[i, axis] = value
+                if vi is not None and slope != 0.0:
+                    slopes.setdefault(i, []).append((axis, vi, slope))
+            P = np.empty((layout.n_points, 3), dtype=dtype)
+            J = np.empty((layout.n_points, 3, layout.nv), dtype=dtype)
+            for (body, idx, moving), frame in zip(layout.bodies, self._frames):
+                p_B = locations[idx].T
+                P[idx] = plant.CalcPointsPositions(ctx, frame, p_B, self._world).T
+                J[idx] = plant.CalcJacobianTranslationalVelocity(
+                    ctx, JacobianWrtVariable.kV, frame, p_B, self._world, self._world
+                ).reshape(len(idx), 3, layout.nv)
+                if moving and slopes:
+                    R_WB = plant.EvalBodyPoseInWorld(ctx, plant.get_body(
+                        body.index())).rotation().matrix()
+                    for i in moving:
+                        for axis, vi, slope in slopes.get(i, ()):
+                            J[i, :, vi] = J[i, :, vi] + R_WB[:, axis] * slope
+            for corr, parent, qi, vi, idx in layout.corrections:
+                self._apply_correction(corr, parent, q[qi], vi, idx, P, J)
+            first, second, incidence = layout.segments(layout.active_mask(q_values))
+            d = P[second] - P[first]
+            seg_len = np.sqrt((d * d).sum(axis=1))
+            u = d / seg_len[:, None]
+            dseg = (u[:, :, None] * (J[second] - J[first])).sum(axis=1)  # (segments, nv)
+            length = incidence @ seg_len
+            dL_dv = incidence @ dseg
+            velocity = dL_dv @ v
+            abstract_value.set_value((length, velocity, -dL_dv))
+
+        def _apply_correction(self, corr, parent, q, vi, idx, P, J):
+            """Move points beyond a hinge-approximated joint to OpenSim's geometry."""
+            plant, ctx = self._plant, self._plant_context
+            body = plant.get_body(parent.index())
+            qv = float(q) if is_float else q.value()
+            delta, ddelta = corr.delta(qv)
+            R_WP = plant.EvalBodyPoseInWorld(ctx, body).rotation().matrix()
+            if not is_float:
+                # First order in q: delta(q) as an AutoDiffXd vector.
+                delta = np.array([AutoDiffXd(d, s * q.derivatives()) for d, s in
+                                  zip(delta, ddelta)], dtype=object)
+            shift = R_WP @ delta
+            Jw = plant.CalcJacobianSpatialVelocity(
+                ctx, JacobianWrtVariable.kV, body.body_frame(), np.zeros(3), self._world,
+                self._world)[:3]
+            extra = -_skew(shift) @ Jw
+            column = R_WP @ ddelta
+            P[idx] = P[idx] + shift
+            J[idx] = J[idx] + extra
+            J[idx, :, vi] = J[idx, :, vi] + column
+
+        def _calc_length(self, context, output):
+            output.SetFromVector(self._cache.Eval(context)[0])
+
+        def _calc_velocity(self, context, output):
+            output.SetFromVector(self._cache.Eval(context)[1])
+
+        def _calc_moment_arms(self, context, output):
+            output.SetFromVector(self._cache.Eval(context)[2].reshape(-1))
+
+        def moment_arm_matrix(self, context) -> np.ndarray:
+            """Moment arms as an (N, nv) array."""
+            return self._cache.Eval(context)[2]
+
+    return Impl
+
+
+MusclePaths = MusclePaths_[None]

@@ -1,0 +1,551 @@
+"""Turn an ``OsimModel`` into a Drake model: links, joints and muscle paths.
+
+Each OpenSim joint becomes a chain of Drake primitives (revolute, prismatic,
+weld) between its parent and child bodies, with massless intermediate links
+between degrees of freedom. The chain of a ``CustomJoint`` is
+``X_FM(q) = Trans(t(q)) R1 R2 R3`` (``kinematics`` module): prismatic joints
+along the translation axes (in F) first, then revolute joints in the order of
+the rotations (body-fixed), with constant rotations and translations folded
+into the frames. Drake joint names are OpenSim coordinate names, with
+OpenSim's axes and signs, so a coordinate's value is the Drake joint's.
+
+Translations that are functions of a rotation coordinate (the knee of the
+gait models: the tibia slides as it rotates) cannot be expressed by Drake's
+joints. They become a **fixed-axis hinge** through the center of rotation
+that best fits the exact motion over a fitting range: for ``X_FM(q)`` with
+``p_FM(q) = t(q)`` and rotation ``Rot(a, q)``, the center ``c`` and the
+zero-angle position ``p0`` minimize ``sum_k |t(q_k) - c - Rot(a, q_k)(p0 - c)|^2``
+over ``q_k`` in the range (a linear least-squares problem). The fit's error
+(the child origin's distance from its exact position) is stored with the
+model. Muscle geometry does not inherit the error: ``MusclePaths`` moves the
+path points beyond such a joint by the exact-minus-hinge translation
+(``HingeFit.geometry_correction``), so MTU lengths and moment arms are
+OpenSim's; only the skeleton's mass distribution sits up to the fit error
+away from OpenSim's.
+
+Locked coordinates become welds at their locked value (exact, including any
+coupled translation). The tree can be re-rooted: a joint walked from child to
+parent becomes the inverse chain (constant transforms inverted, joint axes
+negated), which keeps each coordinate's OpenSim sign.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from srs_drake.osim.functions import Constant, LinearFunction
+from srs_drake.osim.kinematics import (
+    body_poses_in_ground,
+    coordinate_values,
+    inverse,
+    rotation_about,
+    transform,
+)
+from srs_drake.osim.model import Joint, Muscle, OsimModel, PathPoint
+
+DEFAULT_HINGE_FIT_RANGE = (math.radians(-60.0), math.radians(0.0))
+GROUND = "ground"
+PLATFORM = "platform"
+PLATFORM_JOINT = "platform_tx"
+
+
+class ModelBuildError(ValueError):
+    """The OpenSim model cannot be expressed with the options given."""
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildOptions:
+    """How to build a Drake model from an OpenSim model.
+
+    root: ``"ground"`` keeps OpenSim's tree (its ground joint included);
+    ``"weld:<body>"`` welds that body to the world at its default pose;
+    ``"platform:<body>"`` welds it to a platform body that slides along
+    OpenSim's ground x axis (joint ``platform_tx``), at its default pose.
+    keep_bodies: bodies to keep (None: all); muscles with a path point on a
+    removed body are dropped. lock: coordinates welded at the given value
+    (added to those locked in the file). mass_scale: body -> factor on mass
+    and inertia. force_scale: muscle -> factor on max isometric force
+    (``"*"`` for all). hinge_fit_range: range of the rotation coordinate over
+    which translation-coupled hinges are fitted (rad).
+    """
+
+    name: str
+    root: str = "ground"
+    keep_bodies: tuple[str, ...] | None = None
+    muscles: tuple[str, ...] | None = None
+    lock: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    mass_scale: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    force_scale: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    hinge_fit_range: tuple[float, float] = DEFAULT_HINGE_FIT_RANGE
+    platform_mass: float = 10.0
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["lock"] = dict(self.lock)
+        d["mass_scale"] = dict(self.mass_scale)
+        d["force_scale"] = dict(self.force_scale)
+        return d
+
+
+@dataclasses.dataclass
+class Element:
+    """One step of a joint chain: a fixed transform or a degree of freedom."""
+
+    kind: str  # "fixed", "revolute" or "prismatic"
+    X: np.ndarray | None = None  # fixed
+    axis: np.ndarray | None = None  # dof, in the frame before it
+    coordinate: str | None = None
+
+    def inverted(self) -> Element:
+        if self.kind == "fixed":
+            return Element("fixed", X=inverse(self.X))
+        return Element(self.kind, axis=-self.axis, coordinate=self.coordinate)
+
+
+@dataclasses.dataclass
+class LinkSpec:
+    name: str
+    mass: float
+    mass_center: np.ndarray  # in the link frame
+    inertia: np.ndarray  # (6,) about the mass center, link frame
+    X_model_link: np.ndarray  # pose at the zero configuration, in the model frame
+    opensim_body: str | None
+
+
+@dataclasses.dataclass
+class JointSpec:
+    name: str
+    kind: str  # "revolute", "prismatic", "fixed"
+    parent: str
+    child: str
+    X_child_joint: np.ndarray  # the joint frame J in the child link
+    axis: np.ndarray | None  # in J
+    coordinate: str | None
+    opensim_joint: str | None
+
+
+@dataclasses.dataclass
+class HingeFit:
+    """A fixed-axis hinge standing in for a translation-coupled joint.
+
+    The exact motion in the joint's parent offset frame F is
+    ``X_FM(q) = [R(q) | t(q)]`` with ``R(q) = Rot(axis, q) R_fixed``; the
+    hinge is ``[R(q) | h(q)]`` with ``h(q) = c + Rot(axis, q)(p0 - c)``.
+    The two differ by a translation only, which ``MusclePaths`` adds back to
+    the path points beyond the joint (``geometry_correction``) so that muscle
+    geometry is OpenSim's exactly.
+    """
+
+    joint: str
+    coordinate: str
+    center: np.ndarray  # c, in the OpenSim parent offset frame F
+    p0: np.ndarray
+    axis: np.ndarray  # in F
+    R_fixed: np.ndarray
+    translation_constant: np.ndarray  # part of t(q) independent of q, in F
+    translation_axes: list  # [(axis in F, function)] of t(q)
+    R_parent_offset: np.ndarray  # R_PF: F in the OpenSim parent body
+    R_child_offset: np.ndarray  # R_CM: M in the OpenSim child body
+    fit_range: tuple[float, float]
+    max_error_in_fit_range: float  # m, child origin
+    max_error_over_coordinate_range: float
+    forward: bool = True  # plant parent is the OpenSim parent
+    plant_parent: str = ""
+    outboard_bodies: tuple[str, ...] = ()
+
+    def geometry_correction(self) -> dict:
+        """JSON-ready description for ``MusclePaths`` (see ``paths.HingeCorrection``)."""
+        return {
+            "joint": self.joint,
+            "coordinate": self.coordinate,
+            "direction": "forward" if self.forward else "reverse",
+            "plant_parent": self.plant_parent,
+            "outboard_bodies": list(self.outboard_bodies),
+            "axis": self.axis.tolist(),
+            "R_fixed": self.R_fixed.tolist(),
+            "center": self.center.tolist(),
+            "p0": self.p0.tolist(),
+            "translation_constant": self.translation_constant.tolist(),
+            "translation_axes": [{"axis": a.tolist(), "function": f.to_dict()}
+                                 for a, f in self.translation_axes],
+            "R_parent_offset": self.R_parent_offset.tolist(),
+            "R_child_offset": self.R_child_offset.tolist(),
+        }
+
+
+@dataclasses.dataclass
+class DrakeModelSpec:
+    name: str
+    links: list[LinkSpec]
+    joints: list[JointSpec]
+    coordinates: list[dict]
+    muscles: list[dict]
+    dropped_muscles: list[str]
+    hinge_fits: list[HingeFit]
+    gravity: np.ndarray  # in the OpenSim ground frame
+    options: BuildOptions
+    source: str
+
+
+# -- joint chains ----------------------------------------------------------
+
+
+def _rotation_elements(joint: Joint, q_fixed: Mapping[str, float]):
+    """Rotations of a CustomJoint as elements; locked coordinates become fixed."""
+    out = []
+    for axis in (a for a in joint.axes if a.is_rotation):
+        fn = axis.function
+        if not axis.coordinates or isinstance(fn, Constant):
+            value = float(fn.value(0.0)) if not axis.coordinates else float(
+                fn.value(q_fixed.get(axis.coordinates[0], 0.0)))
+            if value != 0.0:
+                out.append(Element("fixed", X=transform(rotation_about(axis.axis, value))))
+            continue
+        (coord,) = axis.coordinates if len(axis.coordinates) == 1 else (None,)
+        if coord is None:
+            raise ModelBuildError(f"joint {joint.name}: {axis.name} couples coordinates "
+                                  f"{axis.coordinates}")
+        if coord in q_fixed:
+            out.append(Element("fixed", X=transform(rotation_about(
+                axis.axis, float(fn.value(q_fixed[coord]))))))
+            continue
+        if not (isinstance(fn, LinearFunction) and fn.is_identity()):
+            raise ModelBuildError(f"joint {joint.name}: {axis.name} is a {fn.kind} of "
+                                  f"{coord}; only the identity can be a Drake revolute joint")
+        out.append(Element("revolute", axis=axis.axis.copy(), coordinate=coord))
+    return out
+
+
+def _fit_hinge(t_of_q, axis: np.ndarray, q: np.ndarray):
+    """Least-squares center c and zero-angle position p0 (module doc)."""
+    rows, rhs = [], []
+    for qk in q:
+        R = rotation_about(axis, qk)
+        rows.append(np.hstack([np.eye(3) - R, R]))
+        rhs.append(t_of_q(qk))
+    A = np.vstack(rows)
+    b = np.concatenate(rhs)
+    # The center is free along the axis; pin that component to zero.
+    A = np.vstack([A, np.hstack([axis, np.zeros(3)])])
+    b = np.append(b, 0.0)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    c, p0 = sol[:3], sol[3:]
+
+    def error(qs):
+        return max(np.linalg.norm(t_of_q(qk) - (c + rotation_about(axis, qk) @ (p0 - c)))
+                   for qk in qs)
+
+    return c, p0, error
+
+
+def joint_chain(model: OsimModel, joint: Joint, q_fixed: Mapping[str, float],
+                fit_range: tuple[float, float]) -> tuple[list[Element], HingeFit | None]:
+    """Elements from the joint's parent body frame to its child body frame."""
+    start = Element("fixed", X=joint.parent.transform())
+    end = Element("fixed", X=inverse(joint.child.transform()))
+    if joint.kind == "WeldJoint":
+        return [start, end], None
+    if joint.kind == "PinJoint":
+        (coord,) = joint.coordinates
+        if coord in q_fixed:
+            mid = Element("fixed", X=transform(rotation_about([0, 0, 1], q_fixed[coord])))
+        else:
+            mid = Element("revolute", axis=np.array([0.0, 0.0, 1.0]), coordinate=coord)
+        return [start, mid, end], None
+
+    translations = [a for a in joint.axes if not a.is_rotation]
+    rotations = _rotation_elements(joint, q_fixed)
+    rotation_coords = {e.coordinate for e in rotations if e.kind == "revolute"}
+    elements: list[Element] = []
+    coupled = []
+    fixed_t = np.zeros(3)
+    for axis in translations:
+        fn = axis.function
+        if not axis.coordinates or isinstance(fn, Constant):
+            fixed_t += float(fn.value(0.0)) * axis.axis
+            continue
+        if len(axis.coordinates) != 1:
+            raise ModelBuildError(f"joint {joint.name}: {axis.name} couples coordinates "
+                                  f"{axis.coordinates}")
+        (coord,) = axis.coordinates
+        if coord in q_fixed:
+            fixed_t += float(fn.value(q_fixed[coord])) * axis.axis
+        elif coord in rotation_coords:
+            coupled.append(axis)
+        elif isinstance(fn, LinearFunction) and fn.is_identity():
+            elements.append(Element("prismatic", axis=axis.axis.copy(), coordinate=coord))
+        else:
+            raise ModelBuildError(f"joint {joint.name}: {axis.name} is a {fn.kind} of "
+                                  f"{coord}; not expressible as a Drake joint")
+    if not coupled:
+        chain = [start, Element("fixed", X=transform(p=fixed_t))] + elements + rotations + [end]
+        return chain, None
+
+    # Translation coupled to a rotation: the fixed-axis hinge approximation.
+    dofs = [e for e in rotations if e.kind == "revolute"]
+    if elements or len(dofs) != 1 or len({a.coordinates[0] for a in coupled}) != 1:
+        raise ModelBuildError(f"joint {joint.name}: translations coupled to rotations are "
+                              "supported only for a single-rotation joint (a hinge)")
+    hinge = dofs[0]
+    k = rotations.index(hinge)
+    before = np.eye(4)
+    for e in rotations[:k]:
+        before = before @ e.X
+    after = np.eye(4)
+    for e in rotations[k + 1:]:
+        after = after @ e.X
+    axis_f = before[:3, :3] @ hinge.axis  # hinge axis in F
+
+    def t_of_q(qv):
+        return fixed_t + sum(float(a.function.value(qv)) * a.axis for a in coupled)
+
+    along = [float(axis_f @ t_of_q(qv)) for qv in np.linspace(*fit_range, 21)]
+    if max(along) - min(along) > 1e-9:
+        raise ModelBuildError(f"joint {joint.name}: translation along the hinge axis varies "
+                              "with the angle; no fixed-axis hinge fits it")
+    qs = np.linspace(fit_range[0], fit_range[1], 61)
+    c, p0, error = _fit_hinge(t_of_q, axis_f, qs)
+    coordinate = model.coordinates[hinge.coordinate]
+    fit = HingeFit(
+        joint=joint.name,
+        coordinate=hinge.coordinate,
+        center=c,
+        p0=p0,
+        axis=axis_f,
+        R_fixed=before[:3, :3] @ after[:3, :3],
+        translation_constant=fixed_t.copy(),
+        translation_axes=[(a.axis.copy(), a.function) for a in coupled],
+        R_parent_offset=joint.parent.rotation(),
+        R_child_offset=joint.child.rotation(),
+        fit_range=tuple(float(v) for v in fit_range),
+        max_error_in_fit_range=float(error(qs)),
+        max_error_over_coordinate_range=float(error(np.linspace(*coordinate.range, 121))),
+    )
+    chain = [
+        start,
+        Element("fixed", X=transform(p=c)),
+        Element("revolute", axis=axis_f, coordinate=hinge.coordinate),
+        Element("fixed", X=transform(p=p0 - c) @ before @ after),
+        end,
+    ]
+    return chain, fit
+
+
+# -- tree ------------------------------------------------------------------
+
+
+def _default_pose(model: OsimModel, body: str) -> np.ndarray:
+    poses = body_poses_in_ground(model, coordinate_values(model))
+    if body not in poses:
+        raise ModelBuildError(f"body {body!r} is not connected to ground")
+    return poses[body]
+
+
+def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
+    """The Drake model of ``model`` under ``options`` (module doc)."""
+    keep = set(options.keep_bodies) if options.keep_bodies is not None else set(model.bodies)
+    unknown = keep - set(model.bodies)
+    if unknown:
+        raise ModelBuildError(f"unknown body/bodies {sorted(unknown)}; bodies in {model.name}: "
+                              f"{', '.join(model.bodies)}")
+    for name in list(options.lock) + [c for c in options.mass_scale]:
+        if name not in model.coordinates and name not in model.bodies:
+            raise ModelBuildError(f"unknown coordinate or body {name!r}")
+    q_fixed = {c.name: c.default_value for c in model.coordinates.values() if c.locked}
+    q_fixed.update({k: float(v) for k, v in options.lock.items()})
+
+    kind, _, root_body = options.root.partition(":")
+    if kind not in ("ground", "weld", "platform") or (kind != "ground" and root_body not in keep):
+        raise ModelBuildError(f"root {options.root!r}: use 'ground', 'weld:<body>' or "
+                              "'platform:<body>' with a kept body")
+
+    # Edges between kept bodies (and ground, for a ground root).
+    nodes = set(keep) | ({GROUND} if kind == "ground" else set())
+    edges = [j for j in model.joints if j.parent.body in nodes and j.child.body in nodes]
+    base = GROUND if kind == "ground" else root_body
+
+    links: dict[str, LinkSpec] = {}
+    joints: list[JointSpec] = []
+    fits: list[HingeFit] = []
+    X_model = {}  # zero-configuration link poses in the model (= OpenSim ground) frame
+
+    def add_body_link(name: str):
+        b = model.bodies[name]
+        s = float(options.mass_scale.get(name, 1.0))
+        links[name] = LinkSpec(name, b.mass * s, b.mass_center.copy(), b.inertia * s, None, name)
+
+    if kind == "ground":
+        X_model[GROUND] = np.eye(4)
+    elif kind == "weld":
+        add_body_link(root_body)
+        X_model[root_body] = _default_pose(model, root_body)
+        joints.append(JointSpec(f"{root_body}_weld", "fixed", "world", root_body, np.eye(4),
+                                None, None, None))
+    else:
+        links[PLATFORM] = LinkSpec(PLATFORM, options.platform_mass, np.zeros(3),
+                                   np.array([0.1, 0.1, 0.1, 0, 0, 0]) * options.platform_mass,
+                                   np.eye(4), None)
+        X_model[PLATFORM] = np.eye(4)
+        joints.append(JointSpec(PLATFORM_JOINT, "prismatic", "world", PLATFORM, np.eye(4),
+                                np.array([1.0, 0.0, 0.0]), PLATFORM_JOINT, None))
+        add_body_link(root_body)
+        X_model[root_body] = _default_pose(model, root_body)
+        joints.append(JointSpec(f"{root_body}_on_platform", "fixed", PLATFORM, root_body,
+                                inverse(X_model[root_body]), None, None, None))
+
+    # Walk the tree from the base; reverse joints walked child-to-parent.
+    visited = {base}
+    frontier = [base]
+    while frontier:
+        current = frontier.pop(0)
+        for joint in edges:
+            if joint.parent.body == current and joint.child.body not in visited:
+                other, forward = joint.child.body, True
+            elif joint.child.body == current and joint.parent.body not in visited:
+                other, forward = joint.parent.body, False
+            else:
+                continue
+            chain, fit = joint_chain(model, joint, q_fixed, options.hinge_fit_range)
+            if fit is not None:
+                fit.forward = forward
+                fit.plant_parent = current
+                fit.outboard_bodies = (other,)  # extended to the subtree below
+                fits.append(fit)
+            if not forward:
+                chain = [e.inverted() for e in reversed(chain)]
+            add_body_link(other)
+            _emit_chain(joint, chain, current, other, links, joints, X_model)
+            visited.add(other)
+            frontier.append(other)
+    missing = keep - visited
+    if missing:
+        raise ModelBuildError(f"bodies {sorted(missing)} are not connected to the root "
+                              f"{base!r} through kept joints")
+    for name, link in links.items():
+        link.X_model_link = X_model[name]
+    children: dict[str, list[str]] = {}
+    for j in joints:
+        children.setdefault(j.parent, []).append(j.child)
+    for fit in fits:
+        subtree, stack = [], [fit.outboard_bodies[0]]
+        while stack:
+            b = stack.pop()
+            subtree.append(b)
+            stack.extend(children.get(b, []))
+        fit.outboard_bodies = tuple(sorted(subtree))
+
+    coordinates = []
+    dof_coords = {j.coordinate for j in joints if j.coordinate}
+    for c in model.coordinates.values():
+        if c.joint not in {j.name for j in edges}:
+            continue
+        coordinates.append({
+            "name": c.name,
+            "opensim_joint": c.joint,
+            "motion_type": c.motion_type,
+            "default_value": c.default_value,
+            "range": list(c.range),
+            "locked": c.name not in dof_coords,
+            "value_if_locked": q_fixed.get(c.name, c.default_value),
+        })
+    if kind == "platform":
+        coordinates.insert(0, {"name": PLATFORM_JOINT, "opensim_joint": None,
+                               "motion_type": "translational", "default_value": 0.0,
+                               "range": [-1.0, 1.0], "locked": False, "value_if_locked": 0.0})
+
+    muscles, dropped = [], []
+    wanted = set(options.muscles) if options.muscles is not None else None
+    if wanted is not None:
+        unknown = wanted - {m.name for m in model.muscles}
+        if unknown:
+            raise ModelBuildError(f"unknown muscle(s) {sorted(unknown)} in {model.name}")
+    for m in model.muscles:
+        if wanted is not None and m.name not in wanted:
+            continue
+        if not m.applies_force or any(p.body not in links for p in m.path):
+            dropped.append(m.name)
+            continue
+        muscles.append(_muscle_dict(m, options, model, q_fixed))
+    return DrakeModelSpec(
+        name=options.name, links=list(links.values()), joints=joints, coordinates=coordinates,
+        muscles=muscles, dropped_muscles=dropped, hinge_fits=fits, gravity=model.gravity.copy(),
+        options=options, source=model.source)
+
+
+def _emit_chain(joint: Joint, chain: list[Element], parent: str, child: str,
+                links: dict[str, LinkSpec], joints: list[JointSpec], X_model: dict) -> None:
+    """Links and joints for one chain from ``parent`` to ``child`` (bodies)."""
+    dof_positions = [i for i, e in enumerate(chain) if e.kind != "fixed"]
+    suffix = np.eye(4)
+    last = dof_positions[-1] if dof_positions else -1
+    for e in chain[last + 1:]:
+        suffix = suffix @ e.X
+    acc = np.eye(4)
+    current = parent
+    if not dof_positions:
+        X_PC = np.eye(4)
+        for e in chain:
+            X_PC = X_PC @ e.X
+        joints.append(JointSpec(joint.name, "fixed", _link_name(parent), child, np.eye(4), None,
+                                None, joint.name))
+        # Weld frame J is the child frame; its pose in the parent is X_PC.
+        X_model[child] = X_model[parent] @ X_PC
+        return
+    for i, e in enumerate(chain[:last + 1]):
+        if e.kind == "fixed":
+            acc = acc @ e.X
+            continue
+        is_last = i == last
+        target = child if is_last else f"{joint.name}__{e.coordinate}"
+        if not is_last:
+            links[target] = LinkSpec(target, 0.0, np.zeros(3), np.zeros(6), None, None)
+        X_child_J = inverse(suffix) if is_last else np.eye(4)
+        X_model_J = X_model[current] @ acc
+        X_model[target] = X_model_J @ inverse(X_child_J)
+        joints.append(JointSpec(e.coordinate, e.kind, _link_name(current), target, X_child_J,
+                                e.axis / np.linalg.norm(e.axis), e.coordinate, joint.name))
+        current = target
+        acc = np.eye(4)
+
+
+def _link_name(body: str) -> str:
+    """OpenSim's ground is Drake's world."""
+    return "world" if body == GROUND else body
+
+
+def _muscle_dict(m: Muscle, options: BuildOptions, model: OsimModel, q_fixed) -> dict:
+    scale = float(options.force_scale.get(m.name, options.force_scale.get("*", 1.0)))
+    return {
+        "name": m.name,
+        "opensim_class": m.opensim_class,
+        "max_isometric_force": m.max_isometric_force * scale,
+        "optimal_fiber_length": m.optimal_fiber_length,
+        "tendon_slack_length": m.tendon_slack_length,
+        "pennation_angle_at_optimal": m.pennation_angle_at_optimal,
+        "max_contraction_velocity": m.max_contraction_velocity,
+        "force_scale": scale,
+        "path": [_point_dict(p, model, q_fixed) for p in m.path],
+    }
+
+
+def _point_dict(p: PathPoint, model: OsimModel, q_fixed) -> dict:
+    d = {"name": p.name, "type": p.kind, "body": p.body, "location": p.location.tolist()}
+    if p.kind == "conditional":
+        d["coordinate"] = p.coordinate
+        d["range"] = list(p.range)
+    elif p.kind == "moving":
+        d["coordinates"] = list(p.moving_coordinates)
+        d["functions"] = [f.to_dict() for f in p.functions]
+        d["coordinate_ranges"] = [list(model.coordinates[c].range) for c in p.moving_coordinates]
+    if p.kind != "fixed":
+        coords = [p.coordinate] if p.kind == "conditional" else list(p.moving_coordinates)
+        d["locked_values"] = {c: q_fixed[c] for c in coords if c in q_fixed}
+    return d
+
+
+def muscle_names(spec: DrakeModelSpec) -> Sequence[str]:
+    return [m["name"] for m in spec.muscles]

@@ -1,0 +1,168 @@
+"""What srs-drake reads from an OpenSim model: a plain description, SI units.
+
+Bodies, joints with their offset frames and coordinates, muscles with their
+parameters and path points, and markers. ``reader.read_osim`` builds it;
+``drake_model`` turns it into a Drake model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from srs_drake.osim.functions import OsimFunction
+
+
+@dataclasses.dataclass(frozen=True)
+class Body:
+    name: str
+    mass: float  # kg
+    mass_center: np.ndarray  # (3,) m, in the body frame
+    inertia: np.ndarray  # (6,) Ixx Iyy Izz Ixy Ixz Iyz about the mass center, kg m^2
+
+
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """A frame fixed in a body (OpenSim PhysicalOffsetFrame), or a body frame itself."""
+
+    name: str
+    body: str  # body name, or "ground"
+    translation: np.ndarray  # (3,) m, in the body frame
+    orientation: np.ndarray  # (3,) rad, body-fixed X-Y-Z Euler angles (OpenSim convention)
+
+    def rotation(self) -> np.ndarray:
+        """``R_BF = Rx(a) Ry(b) Rz(c)`` for OpenSim's body-fixed X-Y-Z angles."""
+        return body_fixed_xyz(self.orientation)
+
+    def transform(self) -> np.ndarray:
+        """4x4 ``X_BF``."""
+        X = np.eye(4)
+        X[:3, :3] = self.rotation()
+        X[:3, 3] = self.translation
+        return X
+
+
+def _rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _ry(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def _rz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def body_fixed_xyz(angles) -> np.ndarray:
+    a, b, c = angles
+    return _rx(a) @ _ry(b) @ _rz(c)
+
+
+@dataclasses.dataclass(frozen=True)
+class Coordinate:
+    name: str
+    joint: str
+    default_value: float
+    range: tuple[float, float]
+    locked: bool
+    clamped: bool
+    motion_type: str  # "rotational" or "translational" (known once the joint is read)
+
+
+@dataclasses.dataclass(frozen=True)
+class TransformAxis:
+    """One of a CustomJoint's six axes: rotation1..3 then translation1..3."""
+
+    name: str
+    axis: np.ndarray  # (3,) unit vector
+    coordinates: tuple[str, ...]
+    function: OsimFunction
+
+    @property
+    def is_rotation(self) -> bool:
+        return self.name.startswith("rotation")
+
+
+@dataclasses.dataclass(frozen=True)
+class Joint:
+    name: str
+    kind: str  # "CustomJoint", "PinJoint" or "WeldJoint"
+    parent: Frame
+    child: Frame
+    coordinates: tuple[str, ...]
+    axes: tuple[TransformAxis, ...] = ()  # CustomJoint only
+
+
+@dataclasses.dataclass(frozen=True)
+class PathPoint:
+    """A muscle path point fixed in a body, conditional or moving.
+
+    ``kind``: "fixed"; "conditional" (active while ``coordinate`` is within
+    ``range``); "moving" (each component of the location is a function of a
+    coordinate: ``functions[i]`` of ``moving_coordinates[i]``).
+    """
+
+    name: str
+    kind: str
+    body: str
+    location: np.ndarray  # (3,) m in the body frame (moving points: value at defaults)
+    coordinate: str | None = None
+    range: tuple[float, float] | None = None
+    moving_coordinates: tuple[str, str, str] | None = None
+    functions: tuple[OsimFunction, OsimFunction, OsimFunction] | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Muscle:
+    name: str
+    opensim_class: str
+    max_isometric_force: float
+    optimal_fiber_length: float
+    tendon_slack_length: float
+    pennation_angle_at_optimal: float
+    max_contraction_velocity: float
+    path: tuple[PathPoint, ...]
+    applies_force: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class Marker:
+    name: str
+    body: str
+    location: np.ndarray
+
+
+@dataclasses.dataclass
+class OsimModel:
+    name: str
+    source: str  # file path
+    credits: str
+    gravity: np.ndarray  # (3,) m/s^2 in ground
+    bodies: dict[str, Body]
+    joints: list[Joint]
+    coordinates: dict[str, Coordinate]
+    muscles: list[Muscle]
+    markers: list[Marker]
+    skipped: list[str]  # element paths skipped at the user's request
+
+    def joint_of_child(self, body: str) -> Joint:
+        for joint in self.joints:
+            if joint.child.body == body:
+                return joint
+        raise KeyError(body)
+
+    def muscle(self, name: str) -> Muscle:
+        for m in self.muscles:
+            if m.name == name:
+                return m
+        known = ", ".join(m.name for m in self.muscles)
+        raise ValueError(f"unknown muscle {name!r}; muscles in {self.name}: {known}")
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(b.mass for b in self.bodies.values()))

@@ -1,0 +1,434 @@
+"""Read an OpenSim 4 ``.osim`` model with the standard-library XML parser.
+
+What is read: bodies (mass, center of mass, inertia), joints (``CustomJoint``
+with its spatial transform, ``PinJoint``, ``WeldJoint``) with their offset
+frames and coordinates (default value, range, locked), muscles of any OpenSim
+muscle class (max isometric force, optimal fiber length, tendon slack length,
+pennation angle, max contraction velocity) with their paths (``PathPoint``,
+``ConditionalPathPoint``, ``MovingPathPoint`` and the functions ``Constant``,
+``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``), markers, and
+gravity. Visual elements (meshes, frame geometry, appearance) are ignored.
+
+Anything else with an effect on the mechanics (wrap objects, other joint,
+point, function or force types, constraints, controllers, contact geometry,
+prescribed coordinates) stops the import with ``OsimImportError`` naming the
+element and its path in the file, unless ``skip_unsupported=True``; then it is
+left out and listed in a warning and in ``OsimModel.skipped``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from srs_drake.osim.functions import (
+    Constant,
+    LinearFunction,
+    NaturalCubicSpline,
+    OsimFunction,
+    SimmSpline,
+)
+from srs_drake.osim.model import (
+    Body,
+    Coordinate,
+    Frame,
+    Joint,
+    Marker,
+    Muscle,
+    OsimModel,
+    PathPoint,
+    TransformAxis,
+)
+
+GROUND = "ground"
+SUPPORTED_JOINTS = ("CustomJoint", "PinJoint", "WeldJoint")
+IGNORED_MODEL_CHILDREN = {
+    "credits", "publications", "length_units", "force_units", "defaults", "gravity",
+    "Ground", "ModelVisualPreferences", "assembly_accuracy", "BodySet", "JointSet",
+    "ForceSet", "MarkerSet",
+}
+MUST_BE_EMPTY_SETS = ("ControllerSet", "ConstraintSet", "ContactGeometrySet", "ProbeSet",
+                      "ComponentSet")
+IGNORED_BODY_CHILDREN = {"mass", "mass_center", "inertia", "attached_geometry",
+                         "FrameGeometry", "WrapObjectSet", "components"}
+MUSCLE_REQUIRED = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length")
+
+
+class OsimImportError(ValueError):
+    """An .osim file that cannot be read, or holds something unsupported."""
+
+
+class _Reader:
+    def __init__(self, path: Path, skip_unsupported: bool):
+        self.path = path
+        self.skip = skip_unsupported
+        self.skipped: list[str] = []
+
+    # -- errors ---------------------------------------------------------
+    def fail(self, where: str, message: str) -> OsimImportError:
+        return OsimImportError(f"{self.path.name}: {where}: {message}")
+
+    def unsupported(self, where: str, what: str) -> None:
+        if self.skip:
+            self.skipped.append(f"{where} ({what})")
+            return
+        raise self.fail(where, f"{what} is not supported by srs-drake (pass "
+                               "skip_unsupported=True / --skip-unsupported to leave it out)")
+
+    # -- primitives -----------------------------------------------------
+    def text(self, element, tag: str, where: str, default=None) -> str:
+        child = element.find(tag)
+        if child is None or child.text is None or not child.text.strip():
+            if default is not None:
+                return default
+            raise self.fail(where, f"missing <{tag}>")
+        return child.text.strip()
+
+    def number(self, element, tag: str, where: str, default=None) -> float:
+        raw = self.text(element, tag, where, None if default is None else str(default))
+        try:
+            value = float(raw)
+        except ValueError:
+            raise self.fail(where, f"<{tag}> is not a number: {raw!r}") from None
+        if not math.isfinite(value):
+            raise self.fail(where, f"<{tag}> is not finite: {raw!r}")
+        return value
+
+    def vector(self, element, tag: str, where: str, size: int, default=None) -> np.ndarray:
+        raw = self.text(element, tag, where, None if default is None else " ".join(
+            str(v) for v in default))
+        try:
+            values = np.array([float(v) for v in raw.split()])
+        except ValueError:
+            raise self.fail(where, f"<{tag}> is not a list of numbers: {raw!r}") from None
+        if values.shape != (size,) or not np.all(np.isfinite(values)):
+            raise self.fail(where, f"<{tag}> must hold {size} finite numbers, got {raw!r}")
+        return values
+
+    def boolean(self, element, tag: str, where: str, default: bool) -> bool:
+        raw = self.text(element, tag, where, "true" if default else "false").lower()
+        if raw not in ("true", "false"):
+            raise self.fail(where, f"<{tag}> must be true or false, got {raw!r}")
+        return raw == "true"
+
+    @staticmethod
+    def objects(element):
+        objs = element.find("objects") if element is not None else None
+        return list(objs) if objs is not None else []
+
+    # -- functions ------------------------------------------------------
+    def function(self, element, where: str) -> OsimFunction:
+        tag = element.tag
+        here = f"{where}/{tag}"
+        if tag == "Constant":
+            return Constant(self.number(element, "value", here))
+        if tag == "LinearFunction":
+            coeffs = self.vector(element, "coefficients", here, 2)
+            return LinearFunction(float(coeffs[0]), float(coeffs[1]))
+        if tag in ("SimmSpline", "NaturalCubicSpline"):
+            x = self.text(element, "x", here).split()
+            y = self.text(element, "y", here).split()
+            try:
+                cls = SimmSpline if tag == "SimmSpline" else NaturalCubicSpline
+                return cls([float(v) for v in x], [float(v) for v in y])
+            except ValueError as err:
+                raise self.fail(here, str(err)) from None
+        self.unsupported(here, f"function type {tag}")
+        return None
+
+    def function_child(self, element, where: str) -> OsimFunction:
+        """The single function element inside ``element`` (any tag)."""
+        children = [c for c in element if c.tag is not ET.Comment]
+        if len(children) != 1:
+            raise self.fail(where, "expected exactly one function element")
+        return self.function(children[0], where)
+
+    # -- model ------------------------------------------------------------
+    def read(self) -> OsimModel:
+        if not self.path.exists():
+            raise OsimImportError(f"{self.path}: no such file")
+        try:
+            root = ET.parse(self.path).getroot()
+        except ET.ParseError as err:
+            raise OsimImportError(f"{self.path.name}: malformed XML: {err}") from None
+        model = root.find("Model") if root.tag == "OpenSimDocument" else None
+        if model is None:
+            raise OsimImportError(f"{self.path.name}: not an OpenSim model (no "
+                                  "<OpenSimDocument><Model>)")
+        version = int(root.get("Version", "0") or 0)
+        name = model.get("name", self.path.stem)
+        where = f"Model[{name}]"
+        if version and version < 30000:
+            raise self.fail(where, f"file version {version} predates OpenSim 4")
+        if model.find("BodySet/objects/Body/Joint") is not None:
+            raise self.fail(where, "OpenSim 3 layout (joints inside bodies) is not supported; "
+                                   "open and save the model with OpenSim 4")
+        for units_tag, expected in (("length_units", "meters"), ("force_units", "N")):
+            units = model.findtext(units_tag)
+            if units is not None and units.strip() not in (expected, "m", "newtons", "N"):
+                raise self.fail(f"{where}/{units_tag}", f"units {units.strip()!r}; "
+                                f"only {expected} are supported")
+        for child in model:
+            if child.tag in IGNORED_MODEL_CHILDREN:
+                continue
+            if child.tag in MUST_BE_EMPTY_SETS:
+                for obj in self.objects(child):
+                    self.unsupported(f"{where}/{child.tag}/{obj.tag}[{obj.get('name', '')}]",
+                                     f"{obj.tag} in {child.tag}")
+                continue
+            if isinstance(child.tag, str):
+                self.unsupported(f"{where}/{child.tag}", f"model element <{child.tag}>")
+        gravity = (self.vector(model, "gravity", where, 3) if model.find("gravity") is not None
+                   else np.array([0.0, -9.80665, 0.0]))
+        bodies = self.read_bodies(model, where)
+        joints, coordinates = self.read_joints(model, where, bodies)
+        muscles = self.read_muscles(model, where, bodies, coordinates)
+        markers = self.read_markers(model, where, bodies)
+        if self.skipped:
+            warnings.warn(f"{self.path.name}: skipped unsupported elements: "
+                          + "; ".join(self.skipped), stacklevel=3)
+        return OsimModel(name=name, source=str(self.path), credits=model.findtext("credits", ""),
+                         gravity=gravity, bodies=bodies, joints=joints, coordinates=coordinates,
+                         muscles=muscles, markers=markers, skipped=list(self.skipped))
+
+    def read_bodies(self, model, where: str) -> dict[str, Body]:
+        bodies: dict[str, Body] = {}
+        body_set = model.find("BodySet")
+        if body_set is None:
+            raise self.fail(where, "missing <BodySet>")
+        for element in self.objects(body_set):
+            name = element.get("name", "")
+            here = f"{where}/BodySet/objects/{element.tag}[{name}]"
+            if element.tag != "Body":
+                self.unsupported(here, f"body type {element.tag}")
+                continue
+            for child in element:
+                if isinstance(child.tag, str) and child.tag not in IGNORED_BODY_CHILDREN:
+                    self.unsupported(f"{here}/{child.tag}", f"body element <{child.tag}>")
+            wraps = self.objects(element.find("WrapObjectSet"))
+            for wrap in wraps:
+                self.unsupported(f"{here}/WrapObjectSet/objects/{wrap.tag}[{wrap.get('name')}]",
+                                 f"wrap object {wrap.tag}")
+            mass = self.number(element, "mass", here)
+            if mass < 0:
+                raise self.fail(here, f"negative mass {mass}")
+            bodies[name] = Body(
+                name=name,
+                mass=mass,
+                mass_center=self.vector(element, "mass_center", here, 3, default=[0, 0, 0]),
+                inertia=self.vector(element, "inertia", here, 6, default=[0] * 6),
+            )
+        return bodies
+
+    def frame_reference(self, text: str, frames: dict[str, Frame], bodies, where: str) -> Frame:
+        """A joint's socket: an offset frame of the joint, a body, or ground."""
+        ref = text.strip()
+        if ref in frames:
+            return frames[ref]
+        body = ref.rsplit("/", 1)[-1]
+        if body == GROUND or ref in ("/ground", "ground"):
+            return Frame(GROUND, GROUND, np.zeros(3), np.zeros(3))
+        if body in bodies:
+            return Frame(body, body, np.zeros(3), np.zeros(3))
+        raise self.fail(where, f"frame {ref!r} is neither an offset frame of the joint, "
+                               "a body, nor ground")
+
+    def body_of(self, ref: str, bodies, where: str) -> str:
+        body = ref.strip().rsplit("/", 1)[-1]
+        if body == GROUND:
+            return GROUND
+        if body not in bodies:
+            raise self.fail(where, f"unknown body {body!r} (known: {', '.join(bodies)})")
+        return body
+
+    def read_joints(self, model, where, bodies):
+        joints: list[Joint] = []
+        coordinates: dict[str, Coordinate] = {}
+        joint_set = model.find("JointSet")
+        for element in self.objects(joint_set):
+            name = element.get("name", "")
+            here = f"{where}/JointSet/objects/{element.tag}[{name}]"
+            if element.tag not in SUPPORTED_JOINTS:
+                self.unsupported(here, f"joint type {element.tag}")
+                continue
+            frames = {}
+            for f in element.findall("frames/*"):
+                fhere = f"{here}/frames/{f.tag}[{f.get('name')}]"
+                if f.tag != "PhysicalOffsetFrame":
+                    self.unsupported(fhere, f"frame type {f.tag}")
+                    continue
+                frames[f.get("name")] = Frame(
+                    name=f.get("name"),
+                    body=self.body_of(self.text(f, "socket_parent", fhere), bodies, fhere),
+                    translation=self.vector(f, "translation", fhere, 3, default=[0, 0, 0]),
+                    orientation=self.vector(f, "orientation", fhere, 3, default=[0, 0, 0]),
+                )
+            parent = self.frame_reference(self.text(element, "socket_parent_frame", here), frames,
+                                          bodies, here)
+            child = self.frame_reference(self.text(element, "socket_child_frame", here), frames,
+                                         bodies, here)
+            coords = []
+            for c in element.findall("coordinates/Coordinate"):
+                cname = c.get("name", "")
+                chere = f"{here}/coordinates/Coordinate[{cname}]"
+                if self.boolean(c, "prescribed", chere, False):
+                    self.unsupported(chere, "a prescribed coordinate")
+                rng = self.vector(c, "range", chere, 2, default=[-math.pi, math.pi])
+                coords.append(cname)
+                coordinates[cname] = Coordinate(
+                    name=cname, joint=name,
+                    default_value=self.number(c, "default_value", chere, default=0.0),
+                    range=(float(rng[0]), float(rng[1])),
+                    locked=self.boolean(c, "locked", chere, False),
+                    clamped=self.boolean(c, "clamped", chere, False),
+                    motion_type="rotational",
+                )
+            axes = []
+            if element.tag == "CustomJoint":
+                st = element.find("SpatialTransform")
+                if st is None:
+                    raise self.fail(here, "CustomJoint without <SpatialTransform>")
+                for ta in st.findall("TransformAxis"):
+                    ahere = f"{here}/SpatialTransform/TransformAxis[{ta.get('name')}]"
+                    axis = self.vector(ta, "axis", ahere, 3)
+                    norm = np.linalg.norm(axis)
+                    if norm == 0:
+                        raise self.fail(ahere, "zero axis")
+                    names = tuple((ta.findtext("coordinates") or "").split())
+                    for n in names:
+                        if n not in coords:
+                            raise self.fail(ahere, f"unknown coordinate {n!r}")
+                    fn_elements = [c for c in ta if c.tag not in ("coordinates", "axis")
+                                   and isinstance(c.tag, str)]
+                    if len(fn_elements) == 1:
+                        fn = self.function(fn_elements[0], ahere)
+                    elif not fn_elements:
+                        fn = LinearFunction(1.0, 0.0) if names else Constant(0.0)
+                    else:
+                        raise self.fail(ahere, "more than one function")
+                    if fn is None:
+                        continue
+                    axes.append(TransformAxis(ta.get("name"), axis / norm, names, fn))
+                    if not ta.get("name", "").startswith("rotation"):
+                        for n in names:
+                            # A coordinate that drives a translation linearly is
+                            # translational; one driving a rotation stays rotational.
+                            if isinstance(fn, LinearFunction) and not any(
+                                    n in a.coordinates for a in axes if a.is_rotation):
+                                coordinates[n] = _with_motion(coordinates[n], "translational")
+            elif element.tag == "PinJoint" and len(coords) != 1:
+                raise self.fail(here, f"PinJoint needs one coordinate, has {len(coords)}")
+            joints.append(Joint(name=name, kind=element.tag, parent=parent, child=child,
+                                coordinates=tuple(coords), axes=tuple(axes)))
+        if not joints:
+            raise self.fail(where, "no joints")
+        return joints, coordinates
+
+    def read_path_point(self, element, where, bodies, coordinates) -> PathPoint | None:
+        name = element.get("name", "")
+        here = f"{where}/{element.tag}[{name}]"
+        frame = element.findtext("socket_parent_frame") or element.findtext("body")
+        if frame is None:
+            raise self.fail(here, "path point without <socket_parent_frame>")
+        body = self.body_of(frame, bodies, here)
+        if element.tag == "PathPoint":
+            return PathPoint(name, "fixed", body, self.vector(element, "location", here, 3))
+        if element.tag == "ConditionalPathPoint":
+            coord = self._coordinate(self.text(element, "socket_coordinate", here), coordinates,
+                                     here)
+            rng = self.vector(element, "range", here, 2)
+            return PathPoint(name, "conditional", body, self.vector(element, "location", here, 3),
+                             coordinate=coord, range=(float(rng[0]), float(rng[1])))
+        if element.tag == "MovingPathPoint":
+            coords, fns = [], []
+            for axis in "xyz":
+                coord = self._coordinate(self.text(element, f"socket_{axis}_coordinate", here),
+                                         coordinates, here)
+                loc = element.find(f"{axis}_location")
+                if loc is None:
+                    raise self.fail(here, f"missing <{axis}_location>")
+                fn = self.function_child(loc, f"{here}/{axis}_location")
+                if fn is None:
+                    return None
+                coords.append(coord)
+                fns.append(fn)
+            defaults = [coordinates[c].default_value for c in coords]
+            location = np.array([float(f.value(d)) for f, d in zip(fns, defaults)])
+            return PathPoint(name, "moving", body, location, moving_coordinates=tuple(coords),
+                             functions=tuple(fns))
+        self.unsupported(here, f"path point type {element.tag}")
+        return None
+
+    def _coordinate(self, ref: str, coordinates, where: str) -> str:
+        name = ref.strip().rsplit("/", 1)[-1]
+        if name not in coordinates:
+            raise self.fail(where, f"unknown coordinate {name!r}")
+        return name
+
+    def read_muscles(self, model, where, bodies, coordinates) -> list[Muscle]:
+        muscles = []
+        for element in self.objects(model.find("ForceSet")):
+            name = element.get("name", "")
+            here = f"{where}/ForceSet/objects/{element.tag}[{name}]"
+            path = element.find("GeometryPath")
+            if path is None or any(element.find(t) is None for t in MUSCLE_REQUIRED):
+                self.unsupported(here, f"force element {element.tag} (not a muscle)")
+                continue
+            for wrap in self.objects(path.find("PathWrapSet")):
+                self.unsupported(f"{here}/GeometryPath/PathWrapSet/objects/{wrap.tag}"
+                                 f"[{wrap.get('name', '')}]", "a wrap object on a muscle path")
+            points = []
+            pset = path.find("PathPointSet")
+            for p in self.objects(pset):
+                point = self.read_path_point(p, f"{here}/GeometryPath/PathPointSet/objects",
+                                             bodies, coordinates)
+                if point is not None:
+                    points.append(point)
+            if len(points) < 2:
+                raise self.fail(here, f"path has {len(points)} point(s); at least 2 needed")
+            applies = True
+            if element.find("appliesForce") is not None:
+                applies = self.boolean(element, "appliesForce", here, True)
+            elif element.find("isDisabled") is not None:
+                applies = not self.boolean(element, "isDisabled", here, False)
+            muscles.append(Muscle(
+                name=name,
+                opensim_class=element.tag,
+                max_isometric_force=self.number(element, "max_isometric_force", here),
+                optimal_fiber_length=self.number(element, "optimal_fiber_length", here),
+                tendon_slack_length=self.number(element, "tendon_slack_length", here),
+                pennation_angle_at_optimal=self.number(element, "pennation_angle_at_optimal",
+                                                       here, default=0.0),
+                max_contraction_velocity=self.number(element, "max_contraction_velocity", here,
+                                                     default=10.0),
+                path=tuple(points),
+                applies_force=applies,
+            ))
+        return muscles
+
+    def read_markers(self, model, where, bodies) -> list[Marker]:
+        markers = []
+        for element in self.objects(model.find("MarkerSet")):
+            name = element.get("name", "")
+            here = f"{where}/MarkerSet/objects/{element.tag}[{name}]"
+            frame = element.findtext("socket_parent_frame") or element.findtext("body")
+            if frame is None:
+                raise self.fail(here, "marker without <socket_parent_frame>")
+            markers.append(Marker(name, self.body_of(frame, bodies, here),
+                                  self.vector(element, "location", here, 3)))
+        return markers
+
+
+def _with_motion(coordinate: Coordinate, motion: str) -> Coordinate:
+    import dataclasses
+
+    return dataclasses.replace(coordinate, motion_type=motion)
+
+
+def read_osim(path: str | Path, *, skip_unsupported: bool = False) -> OsimModel:
+    """Read an OpenSim 4 model file (module doc for what is supported)."""
+    return _Reader(Path(path), skip_unsupported).read()

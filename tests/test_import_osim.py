@@ -1,0 +1,152 @@
+"""Building Drake models from .osim files: options, the knee hinge, errors, the CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from helpers import REPO, mini_osim, osim_models_dir
+
+from srs_drake.cli import main
+from srs_drake.musculoskeletal.model_files import ModelFileError, load_model_description
+from srs_drake.musculoskeletal.paths import MusclePaths
+from srs_drake.musculoskeletal.plant import load_model
+from srs_drake.osim.drake_model import BuildOptions, ModelBuildError, build_spec
+from srs_drake.osim.kinematics import body_poses_in_ground, coordinate_values
+from srs_drake.osim.reader import read_osim
+
+
+def exact_length(osim, muscle, q):
+    """Path length from OpenSim's exact kinematics (independent of Drake)."""
+    poses = body_poses_in_ground(osim, coordinate_values(osim, q))
+    values = coordinate_values(osim, q)
+    points = []
+    for p in osim.muscle(muscle).path:
+        if p.kind == "conditional" and not (p.range[0] <= values[p.coordinate] <= p.range[1]):
+            continue
+        loc = p.location
+        if p.kind == "moving":
+            loc = np.array([float(f.value(np.clip(values[c], *osim.coordinates[c].range)))
+                            for f, c in zip(p.functions, p.moving_coordinates)])
+        X = poses[p.body]
+        points.append(X[:3, :3] @ loc + X[:3, 3])
+    return sum(np.linalg.norm(b - a) for a, b in zip(points, points[1:]))
+
+
+@pytest.mark.parametrize("root", ["ground", "weld:thigh", "platform:shank"])
+def test_mini_model_paths_are_exact_for_every_root(tmp_path, root):
+    osim = read_osim(mini_osim(tmp_path))
+    spec = build_spec(osim, BuildOptions("mini", root=root))
+    assert [f.joint for f in spec.hinge_fits] == ["knee"]
+    out = tmp_path / root.replace(":", "_")
+    assert main(["import-osim", str(osim.source), "--out", str(out), "--root", root]) == 0
+    model = load_model(out)
+    paths = MusclePaths(model.plant, model.description)
+    context = paths.CreateDefaultContext()
+    nv = model.plant.num_velocities()
+    for knee in (-1.5, -0.6, -0.2, 0.1, 0.3):  # conditional point on and off; beyond range
+        q = {"knee_angle": knee}
+        if model.plant.HasJointNamed("hip_flexion"):
+            q["hip_flexion"] = 0.3
+        paths.get_input_port().FixValue(context, np.r_[model.positions(q), np.zeros(nv)])
+        ours = paths.GetOutputPort("mtu_length").Eval(context)[0]
+        full_q = {"hip_flexion": 0.3, **q}
+        assert ours == pytest.approx(exact_length(osim, "quad", full_q), abs=1e-12)
+
+
+def test_builder_options(tmp_path):
+    osim = read_osim(mini_osim(tmp_path))
+    spec = build_spec(osim, BuildOptions("m", lock={"knee_angle": -0.5},
+                                         mass_scale={"shank": 3.0}, force_scale={"quad": 0.5}))
+    assert not spec.hinge_fits  # a locked knee is an exact weld
+    joints = {j.name: j.kind for j in spec.joints}
+    assert joints["knee"] == "fixed" and joints["hip_flexion"] == "revolute"
+    link = next(x for x in spec.links if x.name == "shank")
+    assert link.mass == 9.0
+    np.testing.assert_allclose(link.inertia, 3.0 * osim.bodies["shank"].inertia)
+    assert spec.muscles[0]["max_isometric_force"] == 1500.0
+    # Removing the shank drops the muscle that attaches to it.
+    spec = build_spec(osim, BuildOptions("m", keep_bodies=("thigh",)))
+    assert spec.dropped_muscles == ["quad"] and not spec.muscles
+
+
+def test_builder_errors(tmp_path):
+    osim = read_osim(mini_osim(tmp_path))
+    with pytest.raises(ModelBuildError, match="unknown body"):
+        build_spec(osim, BuildOptions("m", keep_bodies=("thigh", "foot")))
+    with pytest.raises(ModelBuildError, match="root 'weld:pelvis'"):
+        build_spec(osim, BuildOptions("m", root="weld:pelvis"))
+    with pytest.raises(ModelBuildError, match=r"bodies \['shank'\] are not connected"):
+        build_spec(osim, BuildOptions("m", root="ground", keep_bodies=("shank",)))
+    path = mini_osim(tmp_path)
+    path.write_text(path.read_text().replace(
+        '<coordinates>knee_angle</coordinates><axis>0 0 1</axis>\n            <LinearFunction '
+        'name="function"><coefficients>1 0</coefficients>',
+        '<coordinates>knee_angle</coordinates><axis>0 0 1</axis>\n            <LinearFunction '
+        'name="function"><coefficients>0.5 0</coefficients>'))
+    with pytest.raises(ModelBuildError, match="knee: rotation1 is a LinearFunction of "
+                                              "knee_angle; only the identity"):
+        build_spec(read_osim(path), BuildOptions("m"))
+
+
+def test_import_osim_cli_errors(tmp_path, capsys):
+    assert main(["import-osim", str(tmp_path / "none.osim"), "--out", str(tmp_path / "o")]) == 2
+    assert "none.osim: no such file" in capsys.readouterr().err
+    path = mini_osim(tmp_path, path_wraps='<WrapCylinder name="cyl"/>')
+    assert main(["import-osim", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "WrapCylinder[cyl]" in err and "not supported" in err
+    assert not (tmp_path / "o").exists()
+    assert main(["import-osim", str(path), "--out", str(tmp_path / "o"),
+                 "--skip-unsupported"]) == 0
+    assert "warning: mini.osim: skipped unsupported elements" in capsys.readouterr().err
+    meta = json.loads((tmp_path / "o" / "model.json").read_text())
+    assert meta["skipped_elements"] and meta["source"] == "mini.osim"
+
+
+def test_model_directory_errors(tmp_path):
+    with pytest.raises(ModelFileError, match="neither a built-in model"):
+        load_model_description(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ModelFileError, match="model.json: missing"):
+        load_model_description(tmp_path / "empty")
+
+
+@pytest.mark.skipif(osim_models_dir() is None, reason="OpenSim source models not found")
+def test_builtin_models_are_up_to_date(tmp_path):
+    """Regenerating from the OpenSim files reproduces the committed muscles and coordinates."""
+    from importlib import util
+
+    spec = util.spec_from_file_location("build_models", REPO / "models" / "build_models.py")
+    module = util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for name, (filename, options) in module.MODELS.items():
+        osim = read_osim(osim_models_dir() / filename)
+        fresh = build_spec(osim, options)
+        committed = json.loads((REPO / "models" / name / "muscles.json").read_text())
+        assert json.loads(json.dumps(fresh.muscles)) == committed["muscles"]
+        meta = json.loads((REPO / "models" / name / "model.json").read_text())
+        assert json.loads(json.dumps(fresh.coordinates)) == meta["coordinates"]
+
+
+def test_model_info_and_paths_cli(capsys):
+    assert main(["model-info", "standing2d"]) == 0
+    out = capsys.readouterr().out
+    assert "total mass: 75.1646 kg" in out
+    assert "gravity torques at that posture" in out and "ankle_angle_r" in out
+    assert main(["model-info", "leg3d", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["total_mass_kg"] == pytest.approx(26.3525, abs=1e-9)
+    assert len(info["muscles"]) == 43
+    assert main(["paths", "standing2d", "--pose", "knee_angle_r=-20", "ankle_angle_r=10",
+                 "--json"]) == 0
+    table = json.loads(capsys.readouterr().out)
+    assert set(table) >= {"mtu_length", "moment_arm"}
+    assert table["moment_arm"]["soleus_r"]["ankle_angle_r"] < 0
+    assert table["pose_rad_or_m"]["knee_angle_r"] == pytest.approx(math.radians(-20))
+    assert main(["paths", "standing2d", "--pose", "knee=-20"]) == 2
+    assert "unknown coordinate 'knee'" in capsys.readouterr().err
+    assert main(["paths", "standing2d", "--pose", "lumbar_extension=5"]) == 2
+    assert "locked" in capsys.readouterr().err
+    assert main(["model-info", "nomodel"]) == 2
+    assert "neither a built-in model" in capsys.readouterr().err

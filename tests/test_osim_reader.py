@@ -1,0 +1,111 @@
+"""Reading .osim files: contents, agreement with OpenSim, and bad input."""
+
+import json
+
+import numpy as np
+import pytest
+from helpers import FIXTURES, mini_osim, osim_models_dir
+
+from srs_drake.osim.reader import OsimImportError, read_osim
+
+SHARED = osim_models_dir()
+needs_shared = pytest.mark.skipif(SHARED is None, reason="OpenSim source models not found")
+
+
+@needs_shared
+@pytest.mark.parametrize("file, fixture, n_bodies, n_coords, n_muscles", [
+    ("gait10dof18musc.osim", "opensim_paths_gait10dof18musc.json", 12, 10, 18),
+    ("gait2392_millard2012muscle.osim", "opensim_paths_gait2392.json", 12, 23, 92),
+])
+def test_gait_models_match_opensim(file, fixture, n_bodies, n_coords, n_muscles):
+    model = read_osim(SHARED / file)
+    ref = json.loads((FIXTURES / fixture).read_text())
+    assert len(model.bodies) == n_bodies
+    assert len(model.coordinates) == n_coords
+    assert len(model.muscles) == n_muscles
+    assert not model.skipped
+    for b in ref["bodies"]:
+        ours = model.bodies[b["name"]]
+        assert ours.mass == b["mass"]
+        np.testing.assert_array_equal(ours.mass_center, b["mass_center"])
+        np.testing.assert_array_equal(ours.inertia, b["inertia_api"])
+    for c in ref["coordinates"]:
+        ours = model.coordinates[c["name"]]
+        assert ours.default_value == pytest.approx(c["default_value"], abs=1e-15)
+        np.testing.assert_allclose(ours.range, c["range"], atol=1e-15)
+        assert ours.locked == c["locked"]
+        assert ours.motion_type == c["motion_type"]
+    soleus = model.muscle("soleus_r")
+    assert soleus.opensim_class == "Millard2012EquilibriumMuscle"
+    assert soleus.max_isometric_force > 0 and len(soleus.path) >= 2
+
+
+def test_mini_model_contents(tmp_path):
+    model = read_osim(mini_osim(tmp_path))
+    assert set(model.bodies) == {"thigh", "shank"}
+    assert [j.kind for j in model.joints] == ["PinJoint", "CustomJoint"]
+    assert model.coordinates["hip_flexion"].default_value == 0.1
+    quad = model.muscle("quad")
+    assert quad.opensim_class == "Thelen2003Muscle"
+    assert quad.max_contraction_velocity == 10.0  # OpenSim's default when absent
+    kinds = [p.kind for p in quad.path]
+    assert kinds == ["fixed", "conditional", "moving"]
+    assert quad.path[1].range == (-2.0, -0.5)
+    np.testing.assert_allclose(quad.path[2].location, [0.05, 0.02, 0.001])
+    assert model.markers[0].name == "knee_marker"
+    np.testing.assert_array_equal(model.gravity, [0, -9.80665, 0])
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(OsimImportError, match="nope.osim: no such file"):
+        read_osim(tmp_path / "nope.osim")
+    bad = tmp_path / "bad.osim"
+    bad.write_text("<OpenSimDocument><Model name='x'><BodySet></Model>")
+    with pytest.raises(OsimImportError, match="bad.osim: malformed XML"):
+        read_osim(bad)
+    other = tmp_path / "other.osim"
+    other.write_text("<svg/>")
+    with pytest.raises(OsimImportError, match="not an OpenSim model"):
+        read_osim(other)
+
+
+def test_unknown_body_in_a_muscle_path(tmp_path):
+    path = mini_osim(tmp_path, moving_body="tibia")
+    with pytest.raises(OsimImportError,
+                       match=r"Thelen2003Muscle\[quad\].*MovingPathPoint\[quad-P3\].*"
+                             r"unknown body 'tibia'"):
+        read_osim(path)
+
+
+@pytest.mark.parametrize("changes, element", [
+    ({"path_wraps": '<WrapCylinder name="cyl"/>'},
+     r"GeometryPath/PathWrapSet/objects/WrapCylinder\[cyl\].*wrap object"),
+    ({"thigh_wraps": '<WrapSphere name="ball"/>'},
+     r"Body\[thigh\]/WrapObjectSet/objects/WrapSphere\[ball\]"),
+    ({"knee_type": "UniversalJoint"}, r"JointSet/objects/UniversalJoint\[knee\].*joint type"),
+    ({"extra_forces": '<CoordinateLimitForce name="limit"/>'},
+     r"ForceSet/objects/CoordinateLimitForce\[limit\].*not a muscle"),
+    ({"constraints": '<WeldConstraint name="w"/>'},
+     r"ConstraintSet/WeldConstraint\[w\]"),
+])
+def test_unsupported_elements_stop_the_import(tmp_path, changes, element):
+    path = mini_osim(tmp_path, **changes)
+    with pytest.raises(OsimImportError, match=f"mini.osim: .*{element}.*not supported"):
+        read_osim(path)
+
+
+def test_skip_unsupported_warns_and_lists(tmp_path):
+    path = mini_osim(tmp_path, path_wraps='<WrapCylinder name="cyl"/>',
+                     extra_forces='<CoordinateLimitForce name="limit"/>')
+    with pytest.warns(UserWarning, match="skipped unsupported elements.*WrapCylinder"):
+        model = read_osim(path, skip_unsupported=True)
+    assert len(model.skipped) == 2
+    assert any("CoordinateLimitForce[limit]" in s for s in model.skipped)
+    assert [m.name for m in model.muscles] == ["quad"]
+
+
+def test_bad_values_name_the_element(tmp_path):
+    path = mini_osim(tmp_path)
+    path.write_text(path.read_text().replace("<mass>3</mass>", "<mass>heavy</mass>"))
+    with pytest.raises(OsimImportError, match=r"Body\[shank\]: <mass> is not a number"):
+        read_osim(path)

@@ -17,6 +17,12 @@ def test_package_list_matches_source_tree():
     assert '"srs_drake._builtin_models" = "models"' in text
 
 
+def test_builtin_models_are_installed_as_a_package():
+    import importlib.util
+
+    assert importlib.util.find_spec("srs_drake._builtin_models") is not None
+
+
 def test_builtin_models_resolve():
     for name in BUILTIN_MODELS:
         d = builtin_model_dir(name)

@@ -99,8 +99,13 @@ def write_model_directory(spec: DrakeModelSpec, osim: OsimModel, out_dir: Path,
 
 
 def builtin_model_dir(name: str) -> Path:
-    root = resources.files("srs_drake._builtin_models")
-    return Path(str(root.joinpath(name)))
+    """Folder of a built-in model: installed as ``srs_drake._builtin_models``, or the
+    repository's ``models/`` when the package is imported from a source tree."""
+    try:
+        root = Path(str(resources.files("srs_drake._builtin_models")))
+    except ModuleNotFoundError:
+        root = Path(__file__).resolve().parents[2] / "models"
+    return root / name
 
 
 def resolve_model_dir(name_or_dir: str | Path) -> Path:

@@ -63,6 +63,43 @@ def _run_stretch(args) -> int:
     return 0
 
 
+def _add_perturb(sub) -> None:
+    p = sub.add_parser("perturb", help="platform perturbation of the standing model",
+                       description="Forward simulation of a support-surface translation of the "
+                       "standing2d model at constant baseline activations (SPEC 4).")
+    p.add_argument("--direction", default="backward",
+                   help="forward or backward platform translation (default backward)")
+    p.add_argument("--no-srs", action="store_true", help="plain Hill muscles (gamma = 0)")
+    p.add_argument("--tendon-stiffness-scale", type=float, default=1.0, metavar="X",
+                   help="multiply every tendon's stiffness kT (default 1)")
+    p.add_argument("--duration", type=float, default=0.1, metavar="SECONDS",
+                   help="simulated time after onset (default 0.1 s)")
+    p.add_argument("--platform", type=Path, metavar="FILE",
+                   help="measured platform motion (CSV or .mot: time and position, velocity "
+                   "or acceleration) instead of the designed ramp-and-hold")
+    p.add_argument("--out", type=Path, default=Path("results/perturb"), help="output folder")
+    p.set_defaults(func=_run_perturb)
+
+
+def _run_perturb(args) -> int:
+    from srs_drake.perturbation.output import format_summary, write_perturbation_outputs
+    from srs_drake.perturbation.simulate import (
+        PerturbationOptions,
+        simulate_perturbation,
+        summarize,
+    )
+
+    options = PerturbationOptions(
+        direction=args.direction, srs=not args.no_srs,
+        tendon_stiffness_scale=args.tendon_stiffness_scale, duration=args.duration,
+        platform=str(args.platform) if args.platform else "ramp")
+    result = simulate_perturbation(options)
+    paths = write_perturbation_outputs(result, args.out)
+    print(format_summary(summarize(result)))
+    print(f"wrote {paths['csv']}, {paths['json']}, {paths['png']}")
+    return 0
+
+
 def _add_study(sub) -> None:
     p = sub.add_parser("study", help="run every analysis and write a report",
                        description="Run every analysis of the package on the built-in default "
@@ -213,6 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_import_osim(sub)
     _add_model_info(sub)
     _add_paths(sub)
+    _add_perturb(sub)
     _add_study(sub)
     return parser
 

@@ -1,9 +1,9 @@
 """``srs-drake study``: every analysis of the package, into one report.
 
-Now: the stretch test (SPEC section 6) at activation 0.1 and at a low
-activation. Each analysis writes its own files into the output folder; the
-report ``report.md`` embeds their figures and key numbers. Progress goes to
-stderr.
+The stretch test (SPEC section 6) at activation 0.1 and at a low activation,
+and the forward perturbation grid of the standing model (SPEC 4). Each
+analysis writes its own files into the output folder; the report
+``report.md`` embeds their figures and key numbers. Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -84,12 +84,45 @@ def _stretch_section(opts: StudyOptions) -> tuple[list[str], dict]:
     return lines, numbers
 
 
+def _perturbation_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
+    from srs_drake.musculoskeletal.plant import load_model
+    from srs_drake.perturbation.grid import table_markdown, write_grid
+
+    rows, paths = write_grid(opts.out, progress=_progress)
+    posture = load_model("standing2d").description.meta["standing_posture"]
+    angles = ", ".join(f"{k} {v:+.2f} deg" for k, v in posture["coordinates_deg"].items())
+    lines = [
+        "## Perturbed standing",
+        "",
+        "The one-leg standing model (standing2d: foot welded to a platform; ankle, knee and hip "
+        "hinges; nine muscles, forces and leg masses doubled) stands in its quiet-standing "
+        f"posture ({angles}; center of mass {posture['com_anterior_of_ankle_m'] * 100:.1f} cm "
+        "anterior of the ankle) at the least-effort baseline activations that balance gravity, "
+        "held constant. At t = 0 the platform starts a 12 cm ramp-and-hold translation (peak "
+        "0.30 m/s, 0.45 g, 500 ms); the first 100 ms are simulated (Radau3).",
+        "",
+        f"![perturbation grid]({paths['png'].name})",
+        "",
+        table_markdown(rows),
+        "",
+        "SRS shares are of the muscles' total force along the tendons at 100 ms and of the "
+        "total amount of its change since onset. Ankle stiffness is the static torque change "
+        "for a 0.1 deg dorsiflexion with activations held, over m g h of the body above the "
+        "ankle.",
+        "",
+        f"Files: `{paths['md'].name}`, `{paths['json'].name}`, `{paths['png'].name}`.",
+        "",
+    ]
+    return lines, rows
+
+
 def run_study(opts: StudyOptions) -> Path:
     """Run every analysis and write ``report.md``; returns its path."""
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     stretch_lines, stretch_numbers = _stretch_section(opts)
+    perturb_lines, perturb_rows = _perturbation_section(opts)
     v = provenance.versions()
     lines = [
         "# srs-drake study report",
@@ -99,11 +132,13 @@ def run_study(opts: StudyOptions) -> Path:
         f"Command: `{provenance.command_line()}`.",
         "",
         *stretch_lines,
+        *perturb_lines,
         f"Total wall time: {time.perf_counter() - start:.1f} s.",
         "",
     ]
     report = provenance.write_text(out / "report.md", "\n".join(lines))
-    provenance.write_json(out / "study.json", {"stretch": stretch_numbers, "versions": v,
+    provenance.write_json(out / "study.json", {"stretch": stretch_numbers,
+                                               "perturbation": perturb_rows, "versions": v,
                                                "command": provenance.command_line()})
     _progress(f"wrote {report}")
     return report

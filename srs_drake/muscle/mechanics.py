@@ -212,20 +212,26 @@ def solve_with_partials(
     return sol, DynamicsPartials(d_F, d_l, np.broadcast_to(d_v, F.shape).copy(), d_a)
 
 
-def isometric_fiber_force_along_tendon(normalized_tendon_force, mtu_length, activation, p):
-    """``(a_CE fL + fPE + F~SRS) cos(alpha)`` at zero fiber velocity with the SRS
-    reference at the current fiber length (``fV(0) = 1``; see ``curves``).
+def isometric_fiber_force_along_tendon(normalized_tendon_force, mtu_length, activation, p,
+                                       capture_reference: bool = True):
+    """``(a_CE fL + fPE + F~SRS) cos(alpha)`` at zero fiber velocity (``fV(0) = 1``).
 
-    Static equilibrium is the root of this minus ``F~T``. Returns
+    With ``capture_reference`` the SRS reference is the current fiber length
+    (and the onset activation ``activation``), as at perturbation onset;
+    otherwise ``p``'s reference and onset activation are used. Static
+    equilibrium is the root of this minus ``F~T``. Returns
     ``(fiber force along tendon, fiber length)``.
     """
     lT = tendon_length_from_force(normalized_tendon_force, p)
     lM, cos_a, _ = fiber_geometry(mtu_length, lT, p)
     x = lM / p.optimal_fiber_length
     fl = curves.active_force_length(x)
-    fsrs = p.srs_gamma * p.onset_activation * fl * srs_stretch(
-        np.zeros_like(lM), p.srs_delta, p.srs_smoothing_width
-    )
+    if capture_reference:
+        stretch, onset = np.zeros_like(lM), activation
+    else:
+        stretch = (lM - p.srs_reference_fiber_length) / p.optimal_fiber_length
+        onset = p.onset_activation
+    fsrs = p.srs_gamma * onset * fl * srs_stretch(stretch, p.srs_delta, p.srs_smoothing_width)
     a_ce = maximum(activation, p.min_activation)
     return (a_ce * fl + curves.passive_force_length(x) + fsrs) * cos_a, lM
 
@@ -233,24 +239,30 @@ def isometric_fiber_force_along_tendon(normalized_tendon_force, mtu_length, acti
 EQUILIBRIUM_FORCE_BRACKET = (-0.2, 5.0)
 
 
-def static_equilibrium(mtu_length, activation, p, *, names=None) -> np.ndarray:
+def static_equilibrium(mtu_length, activation, p, *, names=None,
+                       capture_reference: bool = True) -> np.ndarray:
     """Normalized tendon force at static equilibrium (zero fiber velocity).
 
     Solves ``(a_CE fL + fPE + F~SRS) cos(alpha) = F~T`` for each muscle by
-    bisection on ``F~T`` in [-0.2, 5], with the SRS reference at the fiber
-    length found and the onset activation equal to ``activation`` (the
+    bisection on ``F~T`` in [-0.2, 5]. By default the SRS reference is the
+    fiber length found and the onset activation is ``activation`` (the
     reference is captured there, so the exact law contributes nothing and the
-    smooth law its small offset ``s_w(0)``). Floats only.
+    smooth law its small offset ``s_w(0)``); with ``capture_reference=False``
+    the reference and onset activation of ``p`` hold, as for a muscle held
+    stretched after onset. Floats only.
 
     Raises ``ValueError`` naming the muscle when the bracket has no sign
     change (an MTU so long that the passive force alone exceeds 5 F0).
     """
     lMT = np.asarray(mtu_length, dtype=float)
     a = np.asarray(activation, dtype=float)
-    p_eq = _with_onset_activation(p, a)
+
+    def residual(F):
+        return isometric_fiber_force_along_tendon(F, lMT, a, p, capture_reference)[0] - F
+
     lo = np.full(lMT.shape, EQUILIBRIUM_FORCE_BRACKET[0])
     hi = np.full(lMT.shape, EQUILIBRIUM_FORCE_BRACKET[1])
-    f_hi = isometric_fiber_force_along_tendon(hi, lMT, a, p_eq)[0] - hi
+    f_hi = residual(hi)
     if np.any(f_hi > 0):
         i = int(np.flatnonzero(f_hi > 0)[0])
         name = names[i] if names is not None else f"#{i}"
@@ -260,23 +272,100 @@ def static_equilibrium(mtu_length, activation, p, *, names=None) -> np.ndarray:
         )
     for _ in range(64):
         mid = 0.5 * (lo + hi)
-        r = isometric_fiber_force_along_tendon(mid, lMT, a, p_eq)[0] - mid
-        positive = r > 0
+        positive = residual(mid) > 0
         lo = np.where(positive, mid, lo)
         hi = np.where(positive, hi, mid)
     return 0.5 * (lo + hi)
 
 
-class _Override:
-    """Attribute view of parameters with some fields replaced (no validation)."""
+class ImplicitResidual(NamedTuple):
+    """Force-balance residual of the implicit formulation and its diagonal partials."""
 
-    def __init__(self, base, **fields):
-        self._base = base
-        self.__dict__.update(fields)
+    residual: np.ndarray  # (a_CE fL fV + fPE + F~SRS) cos(alpha) - F~T
+    d_tendon_force: np.ndarray
+    d_tendon_force_rate: np.ndarray
+    d_mtu_length: np.ndarray  # 1/m
+    d_mtu_velocity: np.ndarray  # s/m
+    d_activation: np.ndarray
+    fiber_length: np.ndarray  # m
+    fiber_velocity: np.ndarray  # m/s
 
-    def __getattr__(self, name):
-        return getattr(self._base, name)
 
+def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu_length,
+                      mtu_velocity, activation, p) -> ImplicitResidual:
+    """Residual of the implicit formulation (De Groote et al. 2016, formulation 3), floats.
 
-def _with_onset_activation(p, a):
-    return _Override(p, onset_activation=np.asarray(a, dtype=float))
+    With the tendon-force rate ``dF~T/dt`` given (a control in an optimal control
+    problem), the fiber velocity follows without dividing by activation::
+
+        vT = lTs dF~T/dt / fT'(lT~) = lTs dF~T/dt / (kT (F~T + c3))
+        vM = (vMT - vT) cos(alpha)
+        r  = (a_CE fL(lM~) fV(vM / (vmax lM0)) + fPE(lM~) + F~SRS) cos(alpha) - F~T
+
+    ``r = 0`` is the force balance of SPEC 2.2. The partials are the diagonal
+    Jacobian blocks (each muscle's residual depends only on its own values).
+    """
+    F = np.asarray(normalized_tendon_force, dtype=float)
+    dF = np.asarray(normalized_tendon_force_rate, dtype=float)
+    lMT = np.asarray(mtu_length, dtype=float)
+    vMT = np.asarray(mtu_velocity, dtype=float)
+    a = np.asarray(activation, dtype=float)
+    lM0, lTs, kT = p.optimal_fiber_length, p.tendon_slack_length, p.tendon_stiffness
+    vmax_l = p.max_contraction_velocity * lM0
+
+    q_raw = F + curves.TENDON_C3
+    q_live = q_raw > TENDON_FORCE_OFFSET_FLOOR
+    q = np.where(q_live, q_raw, TENDON_FORCE_OFFSET_FLOOR)
+    lT = lTs * (curves.TENDON_C2 + np.log(q / curves.TENDON_C1) / kT)
+    dlT_dF = np.where(q_live, lTs / (kT * q), 0.0)
+    h = fiber_thickness(p)
+    along_raw = lMT - lT
+    along_floor = FIBER_PROJECTION_FLOOR * lM0
+    live = along_raw > along_floor
+    along = np.where(live, along_raw, along_floor)
+    lM = np.sqrt(along * along + h * h)
+    cos_a = along / lM
+    dw_dF = np.where(live, -dlT_dF, 0.0)
+    dw_dl = live.astype(float)
+    dcos_dw = h * h / lM ** 3
+
+    # Tendon and fiber velocities.
+    vT = lTs * dF / (kT * q)
+    dvT_dF = np.where(q_live, -vT / q, 0.0)
+    dvT_drate = lTs / (kT * q)
+    vM = (vMT - vT) * cos_a
+    x = lM / lM0
+    v = vM / vmax_l
+    fl = curves.active_force_length(x)
+    dfl = curves.active_force_length_derivative(x) / lM0
+    fpe = curves.passive_force_length(x)
+    dfpe = curves.passive_force_length_derivative(x) / lM0
+    fv = curves.force_velocity(v)
+    dfv = curves.force_velocity_derivative(v) / vmax_l
+    stretch = (lM - p.srs_reference_fiber_length) / lM0
+    width = p.srs_smoothing_width
+    s = srs_stretch(stretch, p.srs_delta, width)
+    ds = srs_stretch_derivative(stretch, p.srs_delta, width) / lM0
+    k_srs = p.srs_gamma * p.onset_activation
+    fsrs = k_srs * fl * s
+    dfsrs = k_srs * (dfl * s + fl * ds)
+    a_live = a > p.min_activation
+    a_ce = np.where(a_live, a, p.min_activation)
+    fiber = a_ce * fl * fv + fpe + fsrs
+    r = fiber * cos_a - F
+
+    def total(dw, dvT, dvMT):
+        """d r for a change of along-tendon length dw, tendon velocity dvT, vMT dvMT."""
+        dlM = cos_a * dw
+        dcos = dcos_dw * dw
+        dvM = (dvMT - dvT) * cos_a + (vMT - vT) * dcos
+        dfiber = a_ce * (dfl * dlM * fv + fl * dfv * dvM) + dfpe * dlM + dfsrs * dlM
+        return dfiber * cos_a + fiber * dcos
+
+    zero = np.zeros_like(F)
+    d_F = total(dw_dF, dvT_dF, zero) - 1.0
+    d_rate = total(zero, dvT_drate, zero)
+    d_l = total(dw_dl, zero, zero)
+    d_v = total(zero, zero, np.ones_like(F))
+    d_a = np.where(a_live, fl * fv, 0.0) * cos_a
+    return ImplicitResidual(r, d_F, d_rate, d_l, d_v, d_a, lM, vM)

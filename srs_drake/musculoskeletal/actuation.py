@@ -31,7 +31,13 @@ def MuscleActuation_(T):
 
         def _calc(self, context, output):
             R = np.asarray(self._arms.Eval(context)).reshape(self._n, self._nv)
-            output.SetFromVector(R.T @ self._force.Eval(context))
+            if T is float:
+                output.SetFromVector(R.T @ self._force.Eval(context))
+                return
+            # Drake evaluates the symbolic instance to find direct feedthrough;
+            # numpy reports a spurious "invalid value" flag after object loops.
+            with np.errstate(invalid="ignore"):
+                output.SetFromVector(R.T @ self._force.Eval(context))
 
     return Impl
 

@@ -1,0 +1,1 @@
+"""Support-surface perturbations of a standing model (SPEC 4)."""

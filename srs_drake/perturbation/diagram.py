@@ -1,0 +1,156 @@
+"""The perturbed-standing Diagram (SPEC 3-4)::
+
+    platform trajectory --x, v, a--> Demux --a--> PrescribedPlatformForce --+
+                                                        ^   ^               |
+    plant state --+--------------------------------------+   |               v
+                  +--> MusclePaths --lMT, vMT--> MuscleTendonUnits          Adder --> plant
+    activations ----------------------------------^      |                  ^   (applied
+                       moment arms --> MuscleActuation <--+ tendon force    |    generalized
+                                              +-----------------------------+    force)
+
+The platform's motion is prescribed exactly: ``PrescribedPlatformForce``
+computes, from the mass matrix, bias and gravity terms and the muscle forces,
+the force on the platform joint for which the platform acceleration equals
+the prescribed one, whatever the body does (SPEC 7, option b):
+``f = (a_p - [M^-1 (tau - C v + tau_g)]_p) / [M^-1]_pp``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, TrajectorySource
+
+from srs_drake.muscle.parameters import MuscleParameters
+from srs_drake.muscle.system import MuscleTendonUnits
+from srs_drake.musculoskeletal.actuation import MuscleActuation
+from srs_drake.musculoskeletal.paths import MusclePaths
+from srs_drake.musculoskeletal.plant import MusculoskeletalModel, add_model
+
+PLATFORM_JOINT = "platform_tx"
+
+
+class PrescribedPlatformForce(LeafSystem):
+    """Generalized force on the platform joint that imposes its acceleration (module doc)."""
+
+    def __init__(self, plant, platform_velocity_index: int):
+        super().__init__()
+        self._plant = plant
+        self._context = plant.CreateDefaultContext()
+        self._p = int(platform_velocity_index)
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        self._nq, self._nv = nq, nv
+        self._state = self.DeclareVectorInputPort("plant_state", nq + nv)
+        self._applied = self.DeclareVectorInputPort("applied_generalized_force", nv)
+        self._accel = self.DeclareVectorInputPort("platform_acceleration", 1)
+        self.DeclareVectorOutputPort("platform_generalized_force", nv, self._calc)
+
+    def _calc(self, context, output):
+        plant, ctx = self._plant, self._context
+        plant.SetPositionsAndVelocities(ctx, self._state.Eval(context))
+        M = plant.CalcMassMatrix(ctx)
+        rhs = (self._applied.Eval(context) + plant.CalcGravityGeneralizedForces(ctx)
+               - plant.CalcBiasTerm(ctx))
+        rhs_and_unit = np.zeros((self._nv, 2))
+        rhs_and_unit[:, 0] = rhs
+        rhs_and_unit[self._p, 1] = 1.0
+        free, unit = np.linalg.solve(M, rhs_and_unit).T
+        f = (self._accel.Eval(context)[0] - free[self._p]) / unit[self._p]
+        out = np.zeros(self._nv)
+        out[self._p] = f
+        output.SetFromVector(out)
+
+
+@dataclasses.dataclass
+class PerturbationDiagram:
+    diagram: object
+    model: MusculoskeletalModel
+    plant: object
+    paths: MusclePaths
+    muscles: MuscleTendonUnits
+    actuation: MuscleActuation
+    platform_force: PrescribedPlatformForce
+    platform_source: TrajectorySource
+    activation_source: ConstantVectorSource
+
+    @property
+    def platform_index(self) -> int:
+        return self.model.velocity_index(PLATFORM_JOINT)
+
+
+def build_perturbation_diagram(model_name: str, parameters: MuscleParameters | None,
+                               platform_trajectory, with_muscles: bool = True
+                               ) -> PerturbationDiagram:
+    """Assemble the Diagram; ``parameters`` default to the model's muscles.
+
+    ``with_muscles=False`` leaves the muscles out (the plant with only the
+    prescribed platform force: for energy checks); ``paths``, ``muscles`` and
+    ``actuation`` are then None.
+    """
+    builder = DiagramBuilder()
+    model = add_model(builder, model_name)
+    plant = model.plant
+    params = parameters if parameters is not None else model.description.muscle_parameters
+    if params.names != model.description.muscle_names:
+        raise ValueError(f"muscle parameters are for {list(params.names)}, the model has "
+                         f"{list(model.description.muscle_names)}")
+    n, nv = params.size, plant.num_velocities()
+    if not with_muscles:
+        return _build_without_muscles(builder, model, platform_trajectory)
+    paths = builder.AddNamedSystem("muscle_paths", MusclePaths(plant, model.description))
+    muscles = builder.AddNamedSystem("muscles", MuscleTendonUnits(params))
+    actuation = builder.AddNamedSystem("muscle_actuation", MuscleActuation(n, nv))
+    platform_force = builder.AddNamedSystem(
+        "prescribed_platform_force",
+        PrescribedPlatformForce(plant, model.velocity_index(PLATFORM_JOINT)))
+    source = builder.AddNamedSystem("platform_trajectory",
+                                    TrajectorySource(platform_trajectory, 2))
+    split = builder.AddNamedSystem("platform_x_v_a", Demultiplexer([1, 1, 1]))
+    activation = builder.AddNamedSystem("activations", ConstantVectorSource(np.zeros(n)))
+    total = builder.AddNamedSystem("applied_forces", Adder(2, nv))
+
+    state = plant.get_state_output_port()
+    builder.Connect(state, paths.GetInputPort("plant_state"))
+    builder.Connect(paths.GetOutputPort("mtu_length"), muscles.GetInputPort("mtu_length"))
+    builder.Connect(paths.GetOutputPort("mtu_velocity"), muscles.GetInputPort("mtu_velocity"))
+    builder.Connect(activation.get_output_port(), muscles.GetInputPort("activation"))
+    builder.Connect(muscles.GetOutputPort("tendon_force"), actuation.GetInputPort("tendon_force"))
+    builder.Connect(paths.GetOutputPort("moment_arms"), actuation.GetInputPort("moment_arms"))
+    builder.Connect(source.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(2), platform_force.GetInputPort("platform_acceleration"))
+    builder.Connect(state, platform_force.GetInputPort("plant_state"))
+    builder.Connect(actuation.GetOutputPort("generalized_force"),
+                    platform_force.GetInputPort("applied_generalized_force"))
+    builder.Connect(actuation.GetOutputPort("generalized_force"), total.get_input_port(0))
+    builder.Connect(platform_force.GetOutputPort("platform_generalized_force"),
+                    total.get_input_port(1))
+    builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
+    diagram = builder.Build()
+    diagram.set_name("perturbed_standing")
+    return PerturbationDiagram(diagram, model, plant, paths, muscles, actuation, platform_force,
+                               source, activation)
+
+
+def _build_without_muscles(builder, model, platform_trajectory) -> PerturbationDiagram:
+    plant = model.plant
+    nv = plant.num_velocities()
+    platform_force = builder.AddNamedSystem(
+        "prescribed_platform_force",
+        PrescribedPlatformForce(plant, model.velocity_index(PLATFORM_JOINT)))
+    source = builder.AddNamedSystem("platform_trajectory",
+                                    TrajectorySource(platform_trajectory, 2))
+    split = builder.AddNamedSystem("platform_x_v_a", Demultiplexer([1, 1, 1]))
+    no_force = builder.AddNamedSystem("no_muscle_force", ConstantVectorSource(np.zeros(nv)))
+    builder.Connect(source.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(2), platform_force.GetInputPort("platform_acceleration"))
+    builder.Connect(plant.get_state_output_port(), platform_force.GetInputPort("plant_state"))
+    builder.Connect(no_force.get_output_port(),
+                    platform_force.GetInputPort("applied_generalized_force"))
+    builder.Connect(platform_force.GetOutputPort("platform_generalized_force"),
+                    plant.get_applied_generalized_force_input_port())
+    diagram = builder.Build()
+    diagram.set_name("standing_without_muscles")
+    return PerturbationDiagram(diagram, model, plant, None, None, None, platform_force, source,
+                               no_force)

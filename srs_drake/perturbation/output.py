@@ -1,0 +1,99 @@
+"""Files of a perturbation run: ``kinematics.csv``, ``summary.json``, ``perturb.png``."""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from srs_drake import provenance
+from srs_drake.perturbation.simulate import JOINTS, PerturbationResult, summarize
+
+
+def kinematics_columns(result: PerturbationResult) -> dict[str, np.ndarray]:
+    cols = {
+        "time": result.time,
+        "platform_position_m": result.platform["position"],
+        "platform_velocity_m_per_s": result.platform["velocity"],
+        "platform_acceleration_m_per_s2": result.platform["acceleration"],
+    }
+    for short, coord in JOINTS.items():
+        cols[f"{coord}_deg"] = np.degrees(result.angles[short])
+    for short, coord in JOINTS.items():
+        cols[f"{coord}_torque_Nm"] = result.torques[short]
+    cols["cop_anterior_of_ankle_m"] = result.cop_anterior_of_ankle
+    return cols
+
+
+def csv_text(columns: dict[str, np.ndarray]) -> str:
+    buf = io.StringIO()
+    names = list(columns)
+    buf.write(",".join(names) + "\n")
+    for row in zip(*(columns[n] for n in names)):
+        buf.write(",".join(f"{float(v):.10g}" for v in row) + "\n")
+    return buf.getvalue()
+
+
+def perturbation_figure(result: PerturbationResult) -> Figure:
+    fig = Figure(figsize=(9.0, 7.5), layout="constrained")
+    ax = fig.subplots(2, 2, sharex=True)
+    t = result.time * 1e3
+    ax[0, 0].plot(t, result.platform["position"] * 100, label="position [cm]")
+    ax[0, 0].plot(t, result.platform["acceleration"], label="acceleration [m/s²]")
+    ax[0, 0].set_ylabel("platform")
+    ax[0, 0].legend(fontsize=8)
+    for short in JOINTS:
+        ax[0, 1].plot(t, np.degrees(result.angles[short] - result.angles[short][0]), label=short)
+        ax[1, 0].plot(t, result.torques[short] - result.torques[short][0], label=short)
+    ax[0, 1].set_ylabel("joint angle change [deg]")
+    ax[0, 1].legend(fontsize=8)
+    ax[1, 0].set_ylabel("muscle joint torque change [N m]")
+    ax[1, 1].plot(t, result.cop_anterior_of_ankle * 100)
+    ax[1, 1].set_ylabel("center of pressure, anterior of ankle [cm]")
+    for a in ax[1]:
+        a.set_xlabel("time since onset [ms]")
+    for a in ax.flat:
+        a.grid(True, lw=0.3)
+        a.axvline(50, color="0.6", lw=0.6, ls=":")
+    fig.suptitle(f"Perturbed standing: {result.options.label()}")
+    return fig
+
+
+def write_perturbation_outputs(result: PerturbationResult, out_dir: Path) -> dict[str, Path]:
+    """Write the three files whole, after the simulation has completed."""
+    out_dir = Path(out_dir)
+    summary = summarize(result)
+    summary["versions"] = provenance.versions()
+    summary["command"] = provenance.command_line()
+    paths = {"csv": out_dir / "kinematics.csv", "json": out_dir / "summary.json",
+             "png": out_dir / "perturb.png"}
+    fig = perturbation_figure(result)
+    provenance.write_text(paths["csv"], csv_text(kinematics_columns(result)))
+    provenance.save_figure(fig, paths["png"], dpi=120)
+    provenance.write_json(paths["json"], summary)
+    return paths
+
+
+def format_summary(summary: dict) -> str:
+    lines = []
+    for joint, values in summary["angle_change_deg"].items():
+        changes = ", ".join(f"{v:+.3f} deg at {k} s" for k, v in values.items())
+        lines.append(f"{joint:<6} angle change: {changes}")
+    cop = summary["cop_anterior_m"]
+    lines.append(f"COP {cop['min'] * 100:.2f}..{cop['max'] * 100:.2f} cm anterior of the ankle")
+    share = ", ".join(f"{v:.1%} at {k} s" for k, v in summary["srs_share_of_force"].items())
+    change = ", ".join(f"{v:.1%} at {k} s" for k, v in
+                       summary["srs_share_of_force_change"].items())
+    lines.append(f"SRS share of muscle force: {share}; of its change: {change}")
+    lines.append(f"ankle intrinsic stiffness: {summary['ankle_stiffness_Nm_per_rad']:.1f} N m/rad"
+                 f" = {summary['ankle_stiffness_mgh']:.3f} mgh")
+    lines.append(f"simulated in {summary['wall_seconds']:.3f} s ({summary['integrator_steps']} "
+                 f"{summary['integrator']['scheme']} steps)")
+    return "\n".join(lines)
+
+
+def degrees(x: float) -> float:
+    return math.degrees(x)

@@ -1,0 +1,202 @@
+"""Platform motion: the designed ramp-and-hold translation, and measured ones from file.
+
+The ramp-and-hold (SPEC 4) accelerates to the peak velocity, cruises, and
+decelerates to rest, the two speed changes mirror images. Each acceleration
+phase of duration ``ta`` rises to the peak acceleration ``A`` along a
+smoothstep ``s(u) = 3u^2 - 2u^3`` over ``tj``, holds ``A``, and falls back
+over ``tj``; position is then piecewise quintic and three times continuously
+differentiable. With excursion ``D``, peak velocity ``V``, total duration
+``T`` and peak acceleration ``A`` the four numbers fix the shape exactly::
+
+    D = V (T - ta)            ->  ta = T - D / V
+    V = A (ta - tj)           ->  tj = ta - V / A
+
+which needs ``V T / 2 <= D < V T`` (so that ``0 < ta <= T / 2``) and
+``V / ta < A <= 2 V / ta`` (so that ``0 < tj <= ta / 2``); otherwise
+``design_ramp_and_hold`` says which numbers cannot be met together.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+from pydrake.polynomial import Polynomial
+from pydrake.trajectories import PiecewisePolynomial
+
+G = 9.80665
+DIRECTIONS = ("forward", "backward")
+
+
+@dataclasses.dataclass(frozen=True)
+class RampAndHold:
+    """A designed ramp-and-hold translation along the platform's x axis (SI units)."""
+
+    excursion: float = 0.12
+    peak_velocity: float = 0.30
+    peak_acceleration: float = 0.45 * G
+    duration: float = 0.5
+    direction: str = "backward"
+
+    def __post_init__(self) -> None:
+        if self.direction not in DIRECTIONS:
+            raise ValueError(f"unknown direction {self.direction!r}; use 'forward' or "
+                             "'backward'")
+        for name in ("excursion", "peak_velocity", "peak_acceleration", "duration"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"platform {name} must be positive, got {value!r}")
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.direction == "forward" else -1.0
+
+    def phases(self) -> tuple[float, float]:
+        """``(ta, tj)``: acceleration-phase and jerk-ramp durations (module doc)."""
+        D, V, A, T = self.excursion, self.peak_velocity, self.peak_acceleration, self.duration
+        ta = T - D / V
+        problems = []
+        if not (0.0 < ta <= T / 2 + 1e-12):
+            problems.append(
+                f"excursion {D:g} m with peak velocity {V:g} m/s needs a duration between "
+                f"{D / V:g} and {2 * D / V:g} s, not {T:g} s")
+        else:
+            tj = ta - V / A
+            if not (0.0 < tj <= ta / 2 + 1e-12):
+                problems.append(
+                    f"peak acceleration {A:g} m/s^2 must lie between {V / ta:g} and "
+                    f"{2 * V / ta:g} m/s^2 for peak velocity {V:g} m/s, excursion {D:g} m and "
+                    f"duration {T:g} s")
+        if problems:
+            raise ValueError("platform motion cannot meet all four numbers together: "
+                             + "; ".join(problems))
+        return ta, ta - V / A
+
+    def trajectory(self, hold_until: float | None = None) -> PiecewisePolynomial:
+        """Position of the platform [m] from t = 0 (onset), held after ``duration``."""
+        ta, tj = self.phases()
+        A, T = self.sign * self.peak_acceleration, self.duration
+        smooth_up = np.array([0.0, 0.0, 3.0, -2.0])  # s(u), u in [0, 1]
+        smooth_down = np.array([1.0, 0.0, -3.0, 2.0])  # 1 - s(u)
+        segments = [  # (duration, acceleration polynomial in u = local time / duration)
+            (tj, A * smooth_up), (ta - 2 * tj, np.array([A])), (tj, A * smooth_down),
+            (T - 2 * ta, np.array([0.0])),
+            (tj, -A * smooth_up), (ta - 2 * tj, np.array([-A])), (tj, -A * smooth_down),
+        ]
+        hold = max((hold_until or T) - T, 1.0)
+        breaks = [0.0]
+        polys = []
+        x, v = 0.0, 0.0
+        for length, a_u in segments:
+            if length <= 1e-15:
+                continue
+            # Acceleration in local time tau = u * length, then integrate twice.
+            a_tau = a_u / length ** np.arange(a_u.size)
+            v_tau = np.concatenate([[v], a_tau / np.arange(1, a_tau.size + 1)])
+            x_tau = np.concatenate([[x], v_tau / np.arange(1, v_tau.size + 1)])
+            polys.append(Polynomial(x_tau))
+            powers = length ** np.arange(x_tau.size)
+            x = float(x_tau @ powers)
+            v = float(v_tau @ powers[:v_tau.size])
+            breaks.append(breaks[-1] + length)
+        polys.append(Polynomial(np.array([x])))
+        breaks.append(breaks[-1] + hold)
+        return PiecewisePolynomial(polys, breaks)
+
+    def check(self) -> dict[str, float]:
+        """Excursion, peak velocity, peak acceleration and duration of the trajectory."""
+        traj = self.trajectory()
+        t = np.linspace(0.0, self.duration, 20001)
+        x = np.array([traj.value(ti)[0, 0] for ti in t])
+        v = np.array([traj.EvalDerivative(ti, 1)[0, 0] for ti in t])
+        a = np.array([traj.EvalDerivative(ti, 2)[0, 0] for ti in t])
+        moving = np.flatnonzero(np.abs(v) > 1e-9)
+        return {"excursion": abs(x[-1]), "peak_velocity": float(np.abs(v).max()),
+                "peak_acceleration": float(np.abs(a).max()),
+                "duration": float(t[moving[-1]] - t[moving[0]]) if moving.size else 0.0}
+
+
+POSITION_COLUMNS = ("position", "platform_position", "platform_tx", "x", "displacement")
+VELOCITY_COLUMNS = ("velocity", "platform_velocity", "v")
+ACCELERATION_COLUMNS = ("acceleration", "platform_acceleration", "a")
+
+
+def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
+    """Header and numbers of a CSV or an OpenSim ``.mot``/``.sto`` file."""
+    text = path.read_text().splitlines()
+    if path.suffix.lower() in (".mot", ".sto"):
+        try:
+            end = next(i for i, line in enumerate(text) if line.strip().lower() == "endheader")
+        except StopIteration:
+            raise ValueError(f"{path}: no 'endheader' line (not an OpenSim .mot/.sto file)") \
+                from None
+        header = text[end + 1].split()
+        rows = [line.split() for line in text[end + 2:] if line.strip()]
+    else:
+        reader = list(csv.reader(line for line in text if line.strip()
+                                 and not line.startswith("#")))
+        if not reader:
+            raise ValueError(f"{path}: empty file")
+        header, rows = [h.strip() for h in reader[0]], reader[1:]
+    try:
+        data = np.array([[float(v) for v in row] for row in rows], dtype=float)
+    except ValueError as err:
+        raise ValueError(f"{path}: a value is not a number ({err})") from None
+    if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != len(header):
+        raise ValueError(f"{path}: expected at least two rows of {len(header)} columns")
+    return [h.lower() for h in header], data
+
+
+def load_platform_trajectory(path: str | Path) -> PiecewisePolynomial:
+    """Measured platform motion: a CSV or ``.mot``/``.sto`` file with a ``time`` column [s]
+    and a position [m], velocity [m/s] or acceleration [m/s^2] column.
+
+    Position is interpolated by a cubic spline with continuous second derivative;
+    velocity or acceleration are integrated (trapezoid rule) from rest at the first
+    sample. Time must increase strictly and every value be finite; errors name the
+    file and column.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such platform file")
+    header, data = _read_table(path)
+    if "time" not in header:
+        raise ValueError(f"{path}: missing column 'time' (columns: {', '.join(header)})")
+    t = data[:, header.index("time")]
+    for j, name in enumerate(header):
+        bad = ~np.isfinite(data[:, j])
+        if bad.any():
+            raise ValueError(f"{path}: column {name!r} has a non-finite value at row "
+                             f"{int(np.flatnonzero(bad)[0]) + 1}")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise ValueError(f"{path}: column 'time' does not increase at row {k + 2} "
+                         f"({t[k]:g} then {t[k + 1]:g})")
+    found = {kind: next((c for c in cols if c in header), None) for kind, cols in
+             (("position", POSITION_COLUMNS), ("velocity", VELOCITY_COLUMNS),
+              ("acceleration", ACCELERATION_COLUMNS))}
+    if found["position"]:
+        x = data[:, header.index(found["position"])]
+    elif found["velocity"]:
+        v = data[:, header.index(found["velocity"])]
+        x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    elif found["acceleration"]:
+        a = data[:, header.index(found["acceleration"])]
+        v = np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))])
+        x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    else:
+        raise ValueError(f"{path}: missing a platform column: one of position "
+                         f"({', '.join(POSITION_COLUMNS)}), velocity or acceleration; "
+                         f"columns are {', '.join(header)}")
+    x = x - x[0]
+    t = t - t[0]
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        t, x.reshape(1, -1), np.zeros((1, 1)), np.zeros((1, 1)))
+
+
+def stationary_platform(until: float = 1.0) -> PiecewisePolynomial:
+    """A platform at rest (for quiet-standing checks)."""
+    return PiecewisePolynomial.ZeroOrderHold([0.0, until], np.zeros((1, 2)))

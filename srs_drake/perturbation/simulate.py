@@ -1,0 +1,411 @@
+"""Forward simulation of a platform perturbation of the standing model (SPEC 4, 6).
+
+The model stands in its quiet-standing posture (``model.json``), the muscles
+in static equilibrium at the baseline activations, which stay constant; the
+SRS reference is captured there. At ``t = 0`` the platform starts to move.
+
+Integrator: Drake's third-order implicit Radau integrator (``radau3``) with
+error control at target accuracy 1e-3 and steps of at most 10 ms. The system
+is stiff: a slack muscle at its minimum activation has a tiny force-velocity
+damping, so its tendon-force dynamics have eigenvalues near -3e4 1/s
+(gluteus maximus at this posture), which confine an explicit method to
+steps near 0.07 ms (RK3 needed about 1350 steps for 100 ms). Radau3 takes
+about 20. Halving the accuracy setting changes the joint-angle changes at
+100 ms by far less than 1 % (``tests/test_perturbation.py``); against a
+1e-6 run they differ by 0.03 %.
+
+The states are recorded at every integrator step (the simulation stops at
+50 ms so that the report time is a step) and resampled at ``sample_period``
+by cubic Hermite interpolation with the time derivatives at the steps; the
+derived quantities (torques, COP, force components) are evaluated from the
+Diagram at each resampled state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import EventStatus
+from pydrake.trajectories import PiecewisePolynomial
+
+from srs_drake.muscle import mechanics
+from srs_drake.muscle.equilibrium import equilibrate
+from srs_drake.muscle.parameters import MuscleParameters
+from srs_drake.musculoskeletal.model_files import load_model_description
+from srs_drake.musculoskeletal.posture import ankle_axis_point
+from srs_drake.perturbation.baseline import BaselineActivations, solve_baseline_activations
+from srs_drake.perturbation.diagram import PLATFORM_JOINT, build_perturbation_diagram
+from srs_drake.perturbation.platform import (
+    DIRECTIONS,
+    RampAndHold,
+    load_platform_trajectory,
+    stationary_platform,
+)
+
+JOINTS = {"ankle": "ankle_angle_r", "knee": "knee_angle_r", "hip": "hip_flexion_r"}
+FOOT_WELD = "calcn_r_on_platform"
+STIFFNESS_ROTATION = math.radians(0.1)
+REPORT_TIMES = (0.05, 0.1)
+
+
+@dataclasses.dataclass(frozen=True)
+class PerturbationOptions:
+    """One forward simulation. ``platform``: "ramp" (the designed ramp-and-hold in
+    ``direction``), "none" (platform at rest), or a file path."""
+
+    model: str = "standing2d"
+    direction: str = "backward"
+    srs: bool = True
+    tendon_stiffness_scale: float = 1.0
+    duration: float = 0.1
+    platform: str = "ramp"
+    activations: tuple[float, ...] | None = None
+    integrator: str = "radau3"
+    integrator_accuracy: float = 1e-3
+    max_step: float = 1e-2
+    sample_period: float = 1e-3
+    srs_smoothing_width: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.direction not in DIRECTIONS:
+            raise ValueError(f"unknown direction {self.direction!r}; use 'forward' or "
+                             "'backward'")
+        for name in ("duration", "tendon_stiffness_scale", "integrator_accuracy", "max_step",
+                     "sample_period"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive, got {value!r}")
+
+    def label(self) -> str:
+        return (f"{'SRS' if self.srs else 'no SRS'}, kT x{self.tendon_stiffness_scale:g}, "
+                f"{self.direction}")
+
+
+@dataclasses.dataclass
+class PerturbationResult:
+    options: PerturbationOptions
+    coordinates: dict[str, str]  # short joint name -> coordinate
+    time: np.ndarray
+    angles: dict[str, np.ndarray]  # rad, by short joint name
+    torques: dict[str, np.ndarray]  # muscle torque, N m
+    platform: dict[str, np.ndarray]  # position, velocity, acceleration
+    platform_acceleration_simulated: np.ndarray
+    cop_anterior_of_ankle: np.ndarray  # m
+    muscle_names: tuple[str, ...]
+    tendon_force: np.ndarray  # (T, N), N
+    srs_force_along: np.ndarray  # (T, N), N, projected on the tendon
+    active_force_along: np.ndarray
+    passive_force_along: np.ndarray
+    baseline: BaselineActivations
+    posture: dict[str, float]
+    ankle_stiffness_nm_per_rad: float
+    ankle_stiffness_mgh: float
+    mgh: float
+    wall_seconds: float
+    steps: int
+    integrator: dict
+
+    def index_at(self, t: float) -> int:
+        return int(np.argmin(np.abs(self.time - t)))
+
+    def angle_change_deg(self, joint: str, t: float) -> float:
+        k = self.index_at(t)
+        return math.degrees(self.angles[joint][k] - self.angles[joint][0])
+
+    def torque_change(self, joint: str, t: float) -> float:
+        k = self.index_at(t)
+        return float(self.torques[joint][k] - self.torques[joint][0])
+
+
+def muscle_parameters_for(model: str, options: PerturbationOptions) -> MuscleParameters:
+    base = load_model_description(model).muscle_parameters
+    return base.replace(
+        srs_gamma=base.srs_gamma if options.srs else 0.0,
+        tendon_stiffness=base.tendon_stiffness * options.tendon_stiffness_scale,
+        srs_smoothing_width=options.srs_smoothing_width)
+
+
+def _platform_trajectory(options: PerturbationOptions):
+    if options.platform == "ramp":
+        return RampAndHold(direction=options.direction).trajectory(options.duration)
+    if options.platform == "none":
+        return stationary_platform(max(options.duration, 1.0))
+    traj = load_platform_trajectory(Path(options.platform))
+    return traj
+
+
+def posture_geometry(setup, posture):
+    """MTU lengths, moment arms (N x nv) and gravity forces at the posture."""
+    model, plant = setup.model, setup.plant
+    q = model.positions(posture)
+    paths_context = setup.paths.CreateDefaultContext()
+    setup.paths.get_input_port().FixValue(paths_context,
+                                          np.r_[q, np.zeros(plant.num_velocities())])
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q)
+    return (setup.paths.GetOutputPort("mtu_length").Eval(paths_context).copy(),
+            setup.paths.moment_arm_matrix(paths_context).copy(),
+            plant.CalcGravityGeneralizedForces(plant_context), q)
+
+
+def ankle_stiffness(params: MuscleParameters, activations, setup, posture) -> float:
+    """Static ankle stiffness ``-d tau_ankle / d theta`` [N m/rad] for a 0.1 deg dorsiflexion
+    with activations held: each muscle goes to a new static equilibrium with its SRS
+    reference kept at the posture (``capture_reference=False``)."""
+    lMT0, R0, _, _ = posture_geometry(setup, posture)
+    p = params
+    F0 = mechanics.static_equilibrium(lMT0, activations, p)
+    lT0 = mechanics.tendon_length_from_force(F0, p)
+    lM0, _, _ = mechanics.fiber_geometry(lMT0, lT0, p)
+    held = p.replace(srs_reference_fiber_length=lM0, onset_activation=activations)
+    rotated = dict(posture)
+    rotated[JOINTS["ankle"]] = posture[JOINTS["ankle"]] + STIFFNESS_ROTATION
+    lMT1, R1, _, _ = posture_geometry(setup, rotated)
+    F1 = mechanics.static_equilibrium(lMT1, activations, held, capture_reference=False)
+    k = setup.model.velocity_index(JOINTS["ankle"])
+    tau0 = R0[:, k] @ (p.max_isometric_force * F0)
+    tau1 = R1[:, k] @ (p.max_isometric_force * F1)
+    return -(tau1 - tau0) / STIFFNESS_ROTATION
+
+
+def mgh_above_ankle(setup, posture) -> float:
+    """Weight of the body above the ankle times its COM height above the ankle axis."""
+    model, plant = setup.model, setup.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, model.positions(posture))
+    ankle = ankle_axis_point(model, context)
+    g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
+    mass, moment = 0.0, 0.0
+    for name in ("tibia_r", "femur_r", "pelvis", "torso"):
+        body = plant.GetBodyByName(name)
+        m = body.get_mass(context)
+        com = plant.EvalBodyPoseInWorld(context, body).multiply(
+            body.CalcCenterOfMassInBodyFrame(context))
+        mass += m
+        moment += m * (com[2] - ankle[2])
+    return mass * g * (moment / mass)
+
+
+def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
+    params = muscle_parameters_for(options.model, options)
+    setup = build_perturbation_diagram(options.model, params, _platform_trajectory(options))
+    model, plant, diagram = setup.model, setup.plant, setup.diagram
+    posture_info = model.description.meta.get("standing_posture")
+    if not posture_info:
+        raise ValueError(f"model {model.name} has no standing posture in its model.json")
+    posture = dict(posture_info["coordinates_rad"])
+    lMT, R, tau_g, q0 = posture_geometry(setup, posture)
+    balanced = [c for c in model.free_coordinates() if c != PLATFORM_JOINT]
+    cols = [model.velocity_index(c) for c in balanced]
+    if options.activations is not None:
+        act = np.asarray(options.activations, dtype=float)
+        if act.shape != (params.size,):
+            raise ValueError(f"activations: expected {params.size} values, one per muscle "
+                             f"({', '.join(params.names)}), got {act.shape}")
+        F = mechanics.static_equilibrium(lMT, act, params, names=params.names)
+        baseline = BaselineActivations(act, F, params.max_isometric_force * F, tuple(balanced),
+                                       R[:, cols].T @ (params.max_isometric_force * F),
+                                       tau_g[cols], "given", "given")
+    else:
+        baseline = solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols],
+                                              tuple(balanced))
+    context = diagram.CreateDefaultContext()
+    setup.activation_source.get_mutable_source_value(
+        setup.activation_source.GetMyMutableContextFromRoot(context)).set_value(
+        baseline.activations)
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
+    muscle_context = setup.muscles.GetMyMutableContextFromRoot(context)
+    equilibrate(setup.muscles, muscle_context, activation=baseline.activations,
+                mtu_length=lMT)
+    simulator = Simulator(diagram, context)
+    integrator = ResetIntegratorFromFlags(simulator, options.integrator, options.max_step)
+    integrator.set_target_accuracy(options.integrator_accuracy)
+    times, states = [], []
+
+    def record(ctx):
+        times.append(ctx.get_time())
+        states.append(ctx.get_continuous_state_vector().CopyToVector())
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(record)
+    start = time.perf_counter()
+    simulator.Initialize()
+    for stop in (*[t for t in REPORT_TIMES if t < options.duration], options.duration):
+        simulator.AdvanceTo(stop)
+    wall = time.perf_counter() - start
+    steps = integrator.get_num_steps_taken()
+    result = _post_process(setup, context, options, baseline, posture, params,
+                           np.array(times), np.array(states).T)
+    result.wall_seconds = wall
+    result.steps = steps
+    result.ankle_stiffness_nm_per_rad = ankle_stiffness(params, baseline.activations, setup,
+                                                        posture)
+    result.mgh = mgh_above_ankle(setup, posture)
+    result.ankle_stiffness_mgh = result.ankle_stiffness_nm_per_rad / result.mgh
+    return result
+
+
+def resample(setup, context, step_times, step_states, sample_period, duration):
+    """Cubic Hermite interpolation of the recorded states onto a uniform grid
+    (the report times included); returns ``(times, states)``."""
+    diagram = setup.diagram
+    keep = np.concatenate([[True], np.diff(step_times) > 1e-12])
+    t_steps, x_steps = step_times[keep], step_states[:, keep]
+    eval_context = diagram.CreateDefaultContext()
+    eval_context.SetTimeStateAndParametersFrom(context)
+    xdot = np.empty_like(x_steps)
+    for k, tk in enumerate(t_steps):
+        eval_context.SetTime(tk)
+        eval_context.SetContinuousState(x_steps[:, k])
+        xdot[:, k] = diagram.EvalTimeDerivatives(eval_context).CopyToVector()
+    n = int(round(duration / sample_period))
+    grid = np.unique(np.concatenate([np.linspace(0.0, duration, n + 1),
+                                     [t for t in REPORT_TIMES if t <= duration]]))
+    if t_steps.size < 2:
+        return grid, np.repeat(x_steps[:, :1], grid.size, axis=1)
+    spline = PiecewisePolynomial.CubicHermite(t_steps, x_steps, xdot)
+    return grid, np.column_stack([spline.value(t).ravel() for t in grid])
+
+
+def _post_process(setup, context, options, baseline, posture, params, step_times,
+                  step_states) -> PerturbationResult:
+    """Evaluate the Diagram at each resampled state: torques, COP, muscle force components."""
+    model, plant, diagram = setup.model, setup.plant, setup.diagram
+    t, Xall = resample(setup, context, step_times, step_states, options.sample_period,
+                       options.duration)
+    eval_context = diagram.CreateDefaultContext()
+    eval_context.SetTimeStateAndParametersFrom(context)
+    plant_ctx = plant.GetMyMutableContextFromRoot(eval_context)
+    muscle_ctx = setup.muscles.GetMyMutableContextFromRoot(eval_context)
+    X = np.empty((plant.num_positions() + plant.num_velocities(), t.size))
+    act_ctx = setup.actuation.GetMyContextFromRoot(eval_context)
+    weld = plant.GetJointByName(FOOT_WELD)
+    nq = plant.num_positions()
+    n_t, n = t.size, params.size
+    torque = np.zeros((n_t, plant.num_velocities()))
+    cop = np.zeros(n_t)
+    accel_sim = np.zeros(n_t)
+    comps = {k: np.zeros((n_t, n)) for k in ("tendon", "srs", "active", "passive")}
+    traj = setup.platform_source
+    plat = {"position": np.zeros(n_t), "velocity": np.zeros(n_t), "acceleration": np.zeros(n_t)}
+    p_index = setup.platform_index
+    for k in range(n_t):
+        eval_context.SetTime(t[k])
+        eval_context.SetContinuousState(Xall[:, k])
+        X[:, k] = plant.GetPositionsAndVelocities(plant_ctx)
+        tau = setup.actuation.GetOutputPort("generalized_force").Eval(act_ctx)
+        torque[k] = tau
+        cos_a = np.cos(setup.muscles.GetOutputPort("pennation_angle").Eval(muscle_ctx))
+        comps["tendon"][k] = setup.muscles.GetOutputPort("tendon_force").Eval(muscle_ctx)
+        comps["srs"][k] = setup.muscles.GetOutputPort("srs_force").Eval(muscle_ctx) * cos_a
+        comps["active"][k] = setup.muscles.GetOutputPort("active_fiber_force").Eval(
+            muscle_ctx) * cos_a
+        comps["passive"][k] = setup.muscles.GetOutputPort("passive_fiber_force").Eval(
+            muscle_ctx) * cos_a
+        reaction = plant.get_reaction_forces_output_port().Eval(plant_ctx)[int(weld.index())]
+        X_WJ = plant.CalcRelativeTransform(plant_ctx, plant.world_frame(),
+                                           weld.frame_on_child())
+        f_W = X_WJ.rotation().multiply(reaction.translational())
+        m_W = X_WJ.rotation().multiply(reaction.rotational())
+        origin = X_WJ.translation()
+        # Point on the platform surface (z = origin z) where the sagittal moment vanishes.
+        cop_x = origin[0] - m_W[1] / f_W[2]
+        cop[k] = cop_x - ankle_axis_point(model, plant_ctx)[0]
+        accel_sim[k] = plant.EvalTimeDerivatives(plant_ctx).CopyToVector()[nq + p_index]
+        value = traj.get_output_port().Eval(traj.GetMyContextFromRoot(eval_context))
+        plat["position"][k], plat["velocity"][k], plat["acceleration"][k] = value
+    coords = {short: name for short, name in JOINTS.items()}
+    angles = {short: X[model.position_index(name)] for short, name in coords.items()}
+    torques = {short: torque[:, model.velocity_index(name)] for short, name in coords.items()}
+    return PerturbationResult(
+        options=options, coordinates=coords, time=t, angles=angles, torques=torques,
+        platform=plat, platform_acceleration_simulated=accel_sim, cop_anterior_of_ankle=cop,
+        muscle_names=params.names, tendon_force=comps["tendon"], srs_force_along=comps["srs"],
+        active_force_along=comps["active"], passive_force_along=comps["passive"],
+        baseline=baseline, posture=posture, ankle_stiffness_nm_per_rad=float("nan"),
+        ankle_stiffness_mgh=float("nan"), mgh=float("nan"), wall_seconds=float("nan"), steps=0,
+        integrator={"scheme": options.integrator, "target_accuracy": options.integrator_accuracy,
+                    "max_step_s": options.max_step})
+
+
+def force_shares(result: PerturbationResult, t: float) -> dict:
+    """Shares of SRS and contractile element in muscle force and its change at time ``t``.
+
+    Forces are along the tendon. Share of force: ``sum F_SRS / sum F_T`` (and the
+    same for the contractile element). Share of the change since onset:
+    ``sum |dF_SRS| / sum (|dF_CE| + |dF_PE| + |dF_SRS|)`` over all muscles (each
+    component's part in the total amount of change), and per muscle the signed
+    ``dF_SRS / dF_T``.
+    """
+    k = result.index_at(t)
+    d = {name: arr[k] - arr[0] for name, arr in (("srs", result.srs_force_along),
+                                                 ("active", result.active_force_along),
+                                                 ("passive", result.passive_force_along),
+                                                 ("tendon", result.tendon_force))}
+    total_change = np.abs(d["srs"]).sum() + np.abs(d["active"]).sum() + \
+        np.abs(d["passive"]).sum()
+    per_muscle = {}
+    for i, m in enumerate(result.muscle_names):
+        dT = d["tendon"][i]
+        per_muscle[m] = {
+            "tendon_force_N": float(result.tendon_force[k, i]),
+            "srs_share_of_force": float(result.srs_force_along[k, i] / result.tendon_force[k, i]),
+            "contractile_share_of_force": float(result.active_force_along[k, i]
+                                                / result.tendon_force[k, i]),
+            "force_change_N": float(dT),
+            "srs_share_of_force_change": float(d["srs"][i] / dT) if abs(dT) > 1e-6 else None,
+            "contractile_share_of_force_change": float(d["active"][i] / dT)
+            if abs(dT) > 1e-6 else None,
+        }
+    return {
+        "srs_share_of_force": float(result.srs_force_along[k].sum() / result.tendon_force[k].sum()),
+        "contractile_share_of_force": float(result.active_force_along[k].sum()
+                                            / result.tendon_force[k].sum()),
+        "srs_share_of_force_change": float(np.abs(d["srs"]).sum() / total_change)
+        if total_change > 0 else 0.0,
+        "contractile_share_of_force_change": float(np.abs(d["active"]).sum() / total_change)
+        if total_change > 0 else 0.0,
+        "muscles": per_muscle,
+    }
+
+
+def summarize(result: PerturbationResult) -> dict:
+    """``summary.json`` content."""
+    times = [t for t in REPORT_TIMES if t <= result.time[-1] + 1e-12] or [result.time[-1]]
+    key = {t: f"{t:g}" for t in times}
+    o = result.options
+    return {
+        "options": dataclasses.asdict(o),
+        "angle_change_deg": {j: {key[t]: result.angle_change_deg(j, t) for t in times}
+                             for j in JOINTS},
+        "torque_change_Nm": {j: {key[t]: result.torque_change(j, t) for t in times}
+                             for j in JOINTS},
+        "cop_anterior_m": {"min": float(result.cop_anterior_of_ankle.min()),
+                           "max": float(result.cop_anterior_of_ankle.max()),
+                           "at_onset": float(result.cop_anterior_of_ankle[0])},
+        "srs_share_of_force": {key[t]: force_shares(result, t)["srs_share_of_force"]
+                               for t in times},
+        "srs_share_of_force_change": {key[t]: force_shares(result, t)["srs_share_of_force_change"]
+                                      for t in times},
+        "contractile_share_of_force": {key[t]: force_shares(result, t)[
+            "contractile_share_of_force"] for t in times},
+        "contractile_share_of_force_change": {key[t]: force_shares(result, t)[
+            "contractile_share_of_force_change"] for t in times},
+        "muscle_shares": {key[t]: force_shares(result, t)["muscles"] for t in times},
+        "ankle_stiffness_mgh": result.ankle_stiffness_mgh,
+        "ankle_stiffness_Nm_per_rad": result.ankle_stiffness_nm_per_rad,
+        "mgh_Nm": result.mgh,
+        "baseline_activations": dict(zip(result.muscle_names,
+                                         result.baseline.activations.tolist())),
+        "baseline_solver": {"solver": result.baseline.solver, "status": result.baseline.status,
+                            "max_torque_residual_Nm": result.baseline.max_residual},
+        "posture_deg": {c: math.degrees(v) for c, v in result.posture.items()},
+        "integrator": result.integrator,
+        "integrator_steps": result.steps,
+        "wall_seconds": result.wall_seconds,
+    }

@@ -1,0 +1,175 @@
+"""Perturbed standing: equilibrium, energy, the prescribed platform, convergence, outputs."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+
+from srs_drake.cli import main
+from srs_drake.perturbation.baseline import solve_baseline_activations
+from srs_drake.perturbation.diagram import build_perturbation_diagram
+from srs_drake.perturbation.platform import stationary_platform
+from srs_drake.perturbation.simulate import (
+    PerturbationOptions,
+    muscle_parameters_for,
+    posture_geometry,
+    simulate_perturbation,
+    summarize,
+)
+
+
+@pytest.fixture(scope="module")
+def backward_srs():
+    return simulate_perturbation(PerturbationOptions(direction="backward", srs=True))
+
+
+@pytest.fixture(scope="module")
+def backward_plain():
+    return simulate_perturbation(PerturbationOptions(direction="backward", srs=False))
+
+
+def test_standing_still(capsys):
+    """No platform motion: the SRS model stays put (< 0.01 deg over 100 ms)."""
+    for srs in (True, False):
+        r = simulate_perturbation(PerturbationOptions(platform="none", srs=srs))
+        drift = {j: abs(r.angle_change_deg(j, 0.1)) for j in r.angles}
+        print(f"{'SRS' if srs else 'no SRS'}: drift over 100 ms (deg) {drift}")
+        if srs:
+            assert max(drift.values()) < 0.01
+        assert abs(r.cop_anterior_of_ankle - r.cop_anterior_of_ankle[0]).max() < 1e-6
+
+
+def test_energy_conserved_without_muscles():
+    """Muscles removed, platform fixed: total energy conserved to 1e-6 over 0.5 s."""
+    setup = build_perturbation_diagram("standing2d", None, stationary_platform(1.0),
+                                       with_muscles=False)
+    plant = setup.plant
+    context = setup.diagram.CreateDefaultContext()
+    pc = plant.GetMyMutableContextFromRoot(context)
+    posture = setup.model.description.meta["standing_posture"]["coordinates_rad"]
+    plant.SetPositions(pc, setup.model.positions(posture))
+    energy0 = plant.CalcKineticEnergy(pc) + plant.CalcPotentialEnergy(pc)
+    simulator = Simulator(setup.diagram, context)
+    integrator = ResetIntegratorFromFlags(simulator, "runge_kutta3", 1e-3)
+    integrator.set_target_accuracy(1e-8)
+    simulator.AdvanceTo(0.5)
+    energy = plant.CalcKineticEnergy(pc) + plant.CalcPotentialEnergy(pc)
+    assert plant.CalcKineticEnergy(pc) > 100.0  # the unsupported body has collapsed
+    assert abs(energy - energy0) / abs(energy0) < 1e-6
+    assert abs(plant.GetPositions(pc)[setup.platform_index]) < 1e-12
+
+
+def test_platform_acceleration_is_prescribed(backward_srs):
+    r = backward_srs
+    assert np.max(np.abs(r.platform_acceleration_simulated - r.platform["acceleration"])) < 1e-6
+    assert np.max(np.abs(r.platform["acceleration"])) > 4.0
+
+
+def test_results_converge_when_accuracy_is_halved(backward_srs):
+    o = backward_srs.options
+    finer = simulate_perturbation(PerturbationOptions(
+        direction=o.direction, srs=o.srs, integrator_accuracy=o.integrator_accuracy / 2))
+    for joint in ("ankle", "knee", "hip"):
+        a = backward_srs.angle_change_deg(joint, 0.1)
+        b = finer.angle_change_deg(joint, 0.1)
+        scale = max(abs(backward_srs.angle_change_deg(j, 0.1)) for j in ("ankle", "knee", "hip"))
+        assert abs(a - b) < 0.01 * scale, joint
+
+
+def test_baseline_activations_balance_gravity_with_least_effort():
+    options = PerturbationOptions()
+    params = muscle_parameters_for("standing2d", options)
+    setup = build_perturbation_diagram("standing2d", params, stationary_platform())
+    posture = setup.model.description.meta["standing_posture"]["coordinates_rad"]
+    lMT, R, tau_g, _ = posture_geometry(setup, posture)
+    coords = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
+    cols = [setup.model.velocity_index(c) for c in coords]
+    base = solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols], coords)
+    assert base.max_residual < 1e-9
+    assert np.all(base.activations >= 0) and np.all(base.activations <= 0.3)
+    soleus = params.index("soleus_r")
+    assert base.activations[soleus] > 0.02  # plantarflexors hold the forward-leaning body
+    # Local optimality: moving along the balance constraint's null space (free muscles)
+    # never lowers the effort.
+    from srs_drake.muscle import mechanics
+
+    def balance(a):
+        F = mechanics.static_equilibrium(lMT, a, params)
+        return R[:, cols].T @ (params.max_isometric_force * F) + tau_g[cols]
+
+    free = base.activations > params.min_activation
+    J = np.column_stack([(balance(base.activations + 1e-6 * np.eye(9)[i])
+                          - balance(base.activations - 1e-6 * np.eye(9)[i])) / 2e-6
+                         for i in range(9)])[:, free]
+    null = np.linalg.svd(J)[2][len(coords):].T
+    for k in range(null.shape[1]):
+        for step in (1e-3, -1e-3):
+            trial = base.activations.copy()
+            trial[free] += step * null[:, k]
+            assert np.sum(trial ** 2) >= base.effort - 1e-12
+    # A posture the muscles cannot hold within a tiny bound fails clearly.
+    with pytest.raises(ValueError, match="posture cannot be held .* activations in \\[0, 0.02\\]"):
+        solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols], coords, upper=0.02)
+
+
+def test_cop_starts_under_the_center_of_mass(backward_srs):
+    posture = backward_srs.posture
+    assert backward_srs.cop_anterior_of_ankle[0] == pytest.approx(0.045, abs=1e-9)
+    assert posture["knee_angle_r"] == pytest.approx(math.radians(-5))
+    # The COP stays on the foot (heel about 5 cm behind, toes 20 cm in front of the ankle).
+    assert -0.05 < backward_srs.cop_anterior_of_ankle.min()
+    assert backward_srs.cop_anterior_of_ankle.max() < 0.2
+
+
+def test_srs_stiffens_the_response_to_a_backward_translation(backward_srs, backward_plain):
+    """Backward platform motion dorsiflexes the ankle and stretches the active plantarflexors;
+    their SRS halves the ankle's excursion and dominates the change in muscle force."""
+    srs, plain = summarize(backward_srs), summarize(backward_plain)
+    assert srs["angle_change_deg"]["ankle"]["0.1"] > 0  # dorsiflexion
+    assert srs["angle_change_deg"]["ankle"]["0.1"] < 0.7 * plain["angle_change_deg"]["ankle"]["0.1"]
+    assert srs["srs_share_of_force_change"]["0.1"] > 0.5
+    assert plain["srs_share_of_force"]["0.1"] == 0.0
+    assert srs["ankle_stiffness_mgh"] > 1.0 > plain["ankle_stiffness_mgh"]
+    # Angles change by well under a degree in the first 50 ms (SPEC 1).
+    assert all(abs(v["0.05"]) < 1.0 for v in srs["angle_change_deg"].values())
+
+
+def test_cli_perturb_writes_files(tmp_path, capsys):
+    out = tmp_path / "p"
+    assert main(["perturb", "--direction", "forward", "--no-srs", "--duration", "0.05",
+                 "--tendon-stiffness-scale", "2", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("angle_change_deg", "cop_anterior_m", "srs_share_of_force",
+                "srs_share_of_force_change", "ankle_stiffness_mgh", "integrator",
+                "wall_seconds"):
+        assert key in summary
+    assert set(summary["angle_change_deg"]) == {"ankle", "knee", "hip"}
+    assert set(summary["angle_change_deg"]["ankle"]) == {"0.05"}
+    assert summary["options"]["tendon_stiffness_scale"] == 2.0
+    header = (out / "kinematics.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["time", "platform_position_m", "platform_velocity_m_per_s",
+                          "platform_acceleration_m_per_s2"]
+    assert "ankle_angle_r_deg" in header and "cop_anterior_of_ankle_m" in header
+    assert (out / "perturb.png").stat().st_size > 10_000
+
+
+def test_cli_perturb_bad_input(tmp_path, capsys):
+    assert main(["perturb", "--direction", "up", "--out", str(tmp_path / "a")]) == 2
+    assert "unknown direction 'up'" in capsys.readouterr().err
+    bad = tmp_path / "platform.csv"
+    bad.write_text("time,position\n0,0\n0.1,nan\n")
+    assert main(["perturb", "--platform", str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert "platform.csv" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_measured_platform_file(tmp_path):
+    t = np.linspace(0, 0.2, 201)
+    x = -0.02 * (t / 0.2) ** 3
+    path = tmp_path / "measured.csv"
+    path.write_text("time,position\n" + "\n".join(f"{a},{b}" for a, b in zip(t, x)) + "\n")
+    r = simulate_perturbation(PerturbationOptions(platform=str(path), duration=0.05))
+    assert r.platform["position"][-1] == pytest.approx(x[50], abs=1e-6)
+    assert r.angle_change_deg("ankle", 0.05) > 0

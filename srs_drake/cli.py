@@ -8,6 +8,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from srs_drake import __version__
 
 
@@ -77,6 +79,9 @@ def _add_perturb(sub) -> None:
     p.add_argument("--platform", type=Path, metavar="FILE",
                    help="measured platform motion (CSV or .mot: time and position, velocity "
                    "or acceleration) instead of the designed ramp-and-hold")
+    p.add_argument("--activations", type=Path, metavar="CSV",
+                   help="baseline activations (muscle,activation), e.g. from srs-drake fit, "
+                   "instead of the least-effort balance")
     p.add_argument("--out", type=Path, default=Path("results/perturb"), help="output folder")
     p.set_defaults(func=_run_perturb)
 
@@ -89,14 +94,63 @@ def _run_perturb(args) -> int:
         summarize,
     )
 
+    activations = None
+    if args.activations:
+        from srs_drake.fit.run import read_activations
+        from srs_drake.musculoskeletal.model_files import load_model_description
+
+        names = load_model_description("standing2d").muscle_names
+        activations = tuple(read_activations(args.activations, names).tolist())
     options = PerturbationOptions(
         direction=args.direction, srs=not args.no_srs,
         tendon_stiffness_scale=args.tendon_stiffness_scale, duration=args.duration,
-        platform=str(args.platform) if args.platform else "ramp")
+        platform=str(args.platform) if args.platform else "ramp", activations=activations)
     result = simulate_perturbation(options)
     paths = write_perturbation_outputs(result, args.out)
     print(format_summary(summarize(result)))
     print(f"wrote {paths['csv']}, {paths['json']}, {paths['png']}")
+    return 0
+
+
+def _add_fit(sub) -> None:
+    p = sub.add_parser("fit", help="constant activations that reproduce ID torques",
+                       description="The activation problem (SPEC 5): direct collocation for "
+                       "the constant activations that best reproduce a trial's inverse-"
+                       "dynamics torques, with a trade-off sweep over the effort weight.")
+    p.add_argument("--trial", default="synthetic-backward",
+                   help="synthetic-forward, synthetic-backward, or a folder of OpenSim files "
+                   "(ID .sto, Muscle Analysis _Length.sto and _MomentArm_<coord>.sto)")
+    p.add_argument("--model", default="standing2d", help="standing2d, leg3d or a model folder")
+    p.add_argument("--window", type=float, default=0.05, metavar="SECONDS",
+                   help="window after the trial's start (default 0.05 s)")
+    p.add_argument("--no-srs", action="store_true", help="plain Hill muscles")
+    p.add_argument("--tendon-stiffness-scale", type=float, default=1.0, metavar="X")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--weight", type=float, metavar="W",
+                       help="one effort weight (N^2 m^2 s) instead of the sweep")
+    group.add_argument("--tradeoff", action="store_true", help="sweep the weight (default)")
+    p.add_argument("--out", type=Path, default=Path("results/fit"), help="output folder")
+    p.set_defaults(func=_run_fit)
+
+
+def _run_fit(args) -> int:
+    from srs_drake.fit.run import FitRequest, run_fit, write_fit_outputs
+
+    request = FitRequest(trial=str(args.trial), model=args.model, window=args.window,
+                         srs=not args.no_srs,
+                         tendon_stiffness_scale=args.tendon_stiffness_scale,
+                         weight=args.weight)
+    outcome = run_fit(request, progress=lambda m: print(f"[srs-drake fit] {m}",
+                                                        file=sys.stderr, flush=True))
+    paths = write_fit_outputs(outcome, args.out)
+    s = outcome.solution
+    print(f"trial {outcome.trial.label}: weight {s.weight:.4g}, {s.solver} {s.status}, "
+          f"{s.solve_seconds:.3f} s")
+    print("torque RMSE [N m]: " + ", ".join(
+        f"{c} {v:.4f}" for c, v in zip(outcome.trial.coordinates, s.rmse))
+          + f", mean {float(np.mean(s.rmse)):.4f}")
+    print(f"mean activation {float(np.mean(s.activations)):.4f}")
+    print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return 0
 
 
@@ -251,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_info(sub)
     _add_paths(sub)
     _add_perturb(sub)
+    _add_fit(sub)
     _add_study(sub)
     return parser
 

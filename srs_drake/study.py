@@ -1,7 +1,8 @@
 """``srs-drake study``: every analysis of the package, into one report.
 
 The stretch test (SPEC section 6) at activation 0.1 and at a low activation,
-and the forward perturbation grid of the standing model (SPEC 4). Each
+the forward perturbation grid of the standing model (SPEC 4), and the
+torque-fit comparison of the activation problem (SPEC 5). Each
 analysis writes its own files into the output folder; the report
 ``report.md`` embeds their figures and key numbers. Progress goes to stderr.
 """
@@ -116,6 +117,41 @@ def _perturbation_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
     return lines, rows
 
 
+def _torque_fit_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
+    from srs_drake.fit.run import FitRequest, run_fit, tradeoff_figure
+    from srs_drake.fit.table import table_markdown, write_comparison
+
+    rows, paths = write_comparison(opts.out, progress=_progress)
+    _progress("torque fit: example trade-off curve")
+    example = run_fit(FitRequest(trial="synthetic-backward"))
+    provenance.save_figure(tradeoff_figure(example.tradeoff, example.trial.label),
+                           opts.out / "tradeoff_example.png", dpi=120)
+    c = example.consistency
+    lines = [
+        "## Activation problem (torque fit)",
+        "",
+        "Constant activations that best reproduce the inverse-dynamics torques of the "
+        "*synthetic* trials (forward simulations of standing2d above, SRS on, at its baseline "
+        "activations; labelled synthetic throughout), by direct collocation at 1 ms knots "
+        "with MTU lengths free within 0.5 mm (SPEC 5). Each model variant is fitted at the "
+        "trade-off pick (highest curvature of tracking error against effort over 20 weights) "
+        "and with no effort term (w = 0).",
+        "",
+        "![trade-off, synthetic backward trial, 50 ms](tradeoff_example.png)",
+        "",
+        table_markdown(rows),
+        "",
+        "The model that made the trials (SRS, tendon stiffness x1) reproduces them; without SRS "
+        "the fit cannot follow the rapid torque rise. Consistency of the example fit: a forward "
+        "simulation of the muscles at its activations along its MTU lengths differs from the "
+        f"collocation by {c['torque_relative_rms']:.1e} (relative RMS) in torque.",
+        "",
+        f"Files: `{paths['md'].name}`, `{paths['json'].name}`.",
+        "",
+    ]
+    return lines, rows
+
+
 def run_study(opts: StudyOptions) -> Path:
     """Run every analysis and write ``report.md``; returns its path."""
     out = Path(opts.out)
@@ -123,6 +159,7 @@ def run_study(opts: StudyOptions) -> Path:
     start = time.perf_counter()
     stretch_lines, stretch_numbers = _stretch_section(opts)
     perturb_lines, perturb_rows = _perturbation_section(opts)
+    fit_lines, fit_rows = _torque_fit_section(opts)
     v = provenance.versions()
     lines = [
         "# srs-drake study report",
@@ -133,12 +170,14 @@ def run_study(opts: StudyOptions) -> Path:
         "",
         *stretch_lines,
         *perturb_lines,
+        *fit_lines,
         f"Total wall time: {time.perf_counter() - start:.1f} s.",
         "",
     ]
     report = provenance.write_text(out / "report.md", "\n".join(lines))
     provenance.write_json(out / "study.json", {"stretch": stretch_numbers,
-                                               "perturbation": perturb_rows, "versions": v,
+                                               "perturbation": perturb_rows,
+                                               "torque_fit": fit_rows, "versions": v,
                                                "command": provenance.command_line()})
     _progress(f"wrote {report}")
     return report

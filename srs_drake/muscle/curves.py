@@ -91,6 +91,12 @@ def active_force_length_derivative(lM_norm):
     return (-g * u * (1.0 - b4 * u) / width).sum(axis=0)
 
 
+def active_force_length_and_derivative(lM_norm):
+    """``(fL, dfL/dl)`` from one evaluation of the Gaussian terms (floats)."""
+    g, u, width, b4 = _gaussian_terms(lM_norm)
+    return g.sum(axis=0), (-g * u * (1.0 - b4 * u) / width).sum(axis=0)
+
+
 _PASSIVE_DENOM = math.exp(PASSIVE_KPE) - 1.0
 
 
@@ -144,6 +150,13 @@ def force_velocity_derivative(v_norm):
     """``dfV/dv~ = d1 d2 / sqrt((d2 v~ + d3)^2 + 1)``."""
     z = FV_D2 * v_norm + FV_D3
     return FV_D1 * FV_D2 / np.sqrt(z * z + 1.0)
+
+
+def force_velocity_and_derivative(v_norm):
+    """``(fV, dfV/dv~)`` sharing one square root (floats)."""
+    z = FV_D2 * v_norm + FV_D3
+    root = np.sqrt(z * z + 1.0)
+    return FV_D1 * np.log(z + root) + FV_D4, FV_D1 * FV_D2 / root
 
 
 def force_velocity_inverse(fV):

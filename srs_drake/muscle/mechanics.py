@@ -41,7 +41,11 @@ import numpy as np
 
 from srs_drake.muscle import curves
 from srs_drake.muscle._ops import clip, maximum
-from srs_drake.muscle.srs import srs_stretch, srs_stretch_derivative
+from srs_drake.muscle.srs import (
+    srs_stretch,
+    srs_stretch_and_derivative,
+    srs_stretch_derivative,
+)
 
 TENDON_FORCE_OFFSET_FLOOR = 1e-4
 FIBER_PROJECTION_FLOOR = 0.01
@@ -177,7 +181,7 @@ def solve_with_partials(
     fsrs = k_srs * fl * s
     dfsrs_dlM = k_srs * (dfl_dlM * s + fl * ds_dlM)
 
-    a_live = a > p.min_activation
+    a_live = a >= p.min_activation  # right-hand slope at a_min (the feasible side)
     a_ce = np.where(a_live, a, p.min_activation)
     num = F / cos_a - fpe - fsrs
     den = a_ce * fl
@@ -286,13 +290,15 @@ class ImplicitResidual(NamedTuple):
     d_tendon_force_rate: np.ndarray
     d_mtu_length: np.ndarray  # 1/m
     d_mtu_velocity: np.ndarray  # s/m
-    d_activation: np.ndarray
+    d_activation: np.ndarray  # through the contractile element only
+    d_reference: np.ndarray  # d r / d lM_ref, 1/m
+    d_onset_activation: np.ndarray  # d r / d a_b
     fiber_length: np.ndarray  # m
     fiber_velocity: np.ndarray  # m/s
 
 
 def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu_length,
-                      mtu_velocity, activation, p) -> ImplicitResidual:
+                      mtu_velocity, activation, p, slope_only: bool = False) -> ImplicitResidual:
     """Residual of the implicit formulation (De Groote et al. 2016, formulation 3), floats.
 
     With the tendon-force rate ``dF~T/dt`` given (a control in an optimal control
@@ -304,6 +310,8 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
 
     ``r = 0`` is the force balance of SPEC 2.2. The partials are the diagonal
     Jacobian blocks (each muscle's residual depends only on its own values).
+    ``slope_only`` computes just ``r`` and its partials in ``F~T`` and ``dF~T/dt``
+    (the others are None), for Newton iterations.
     """
     F = np.asarray(normalized_tendon_force, dtype=float)
     dF = np.asarray(normalized_tendon_force_rate, dtype=float)
@@ -326,46 +334,68 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
     lM = np.sqrt(along * along + h * h)
     cos_a = along / lM
     dw_dF = np.where(live, -dlT_dF, 0.0)
-    dw_dl = live.astype(float)
     dcos_dw = h * h / lM ** 3
 
     # Tendon and fiber velocities.
-    vT = lTs * dF / (kT * q)
-    dvT_dF = np.where(q_live, -vT / q, 0.0)
     dvT_drate = lTs / (kT * q)
-    vM = (vMT - vT) * cos_a
-    x = lM / lM0
-    v = vM / vmax_l
-    fl = curves.active_force_length(x)
-    dfl = curves.active_force_length_derivative(x) / lM0
-    fpe = curves.passive_force_length(x)
-    dfpe = curves.passive_force_length_derivative(x) / lM0
-    fv = curves.force_velocity(v)
-    dfv = curves.force_velocity_derivative(v) / vmax_l
+    vT = dF * dvT_drate
+    dvT_dF = np.where(q_live, -vT / q, 0.0)
+    rel = vMT - vT
+    vM = rel * cos_a
+    fl, dfl = curves.active_force_length_and_derivative(lM / lM0)
+    dfl = dfl / lM0
+    fpe = curves.passive_force_length(lM / lM0)
+    dfpe = curves.passive_force_length_derivative(lM / lM0) / lM0
+    fv, dfv = curves.force_velocity_and_derivative(vM / vmax_l)
+    dfv = dfv / vmax_l
     stretch = (lM - p.srs_reference_fiber_length) / lM0
-    width = p.srs_smoothing_width
-    s = srs_stretch(stretch, p.srs_delta, width)
-    ds = srs_stretch_derivative(stretch, p.srs_delta, width) / lM0
+    s, ds = srs_stretch_and_derivative(stretch, p.srs_delta, p.srs_smoothing_width)
+    ds = ds / lM0
     k_srs = p.srs_gamma * p.onset_activation
     fsrs = k_srs * fl * s
     dfsrs = k_srs * (dfl * s + fl * ds)
-    a_live = a > p.min_activation
+    a_live = a >= p.min_activation  # right-hand slope at a_min (the feasible side)
     a_ce = np.where(a_live, a, p.min_activation)
-    fiber = a_ce * fl * fv + fpe + fsrs
+    act = a_ce * fl
+    fiber = act * fv + fpe + fsrs
     r = fiber * cos_a - F
+    # d(fiber)/d(lM) at fixed fiber velocity, and d(fiber)/d(vM).
+    dfiber_dlM = a_ce * dfl * fv + dfpe + dfsrs
+    dfiber_dvM = act * dfv
 
     def total(dw, dvT, dvMT):
         """d r for a change of along-tendon length dw, tendon velocity dvT, vMT dvMT."""
-        dlM = cos_a * dw
         dcos = dcos_dw * dw
-        dvM = (dvMT - dvT) * cos_a + (vMT - vT) * dcos
-        dfiber = a_ce * (dfl * dlM * fv + fl * dfv * dvM) + dfpe * dlM + dfsrs * dlM
-        return dfiber * cos_a + fiber * dcos
+        dvM = (dvMT - dvT) * cos_a + rel * dcos
+        return (dfiber_dlM * cos_a * dw + dfiber_dvM * dvM) * cos_a + fiber * dcos
 
-    zero = np.zeros_like(F)
-    d_F = total(dw_dF, dvT_dF, zero) - 1.0
-    d_rate = total(zero, dvT_drate, zero)
-    d_l = total(dw_dl, zero, zero)
-    d_v = total(zero, zero, np.ones_like(F))
+    d_F = total(dw_dF, dvT_dF, 0.0) - 1.0
+    d_rate = -dfiber_dvM * dvT_drate * cos_a * cos_a
+    if slope_only:
+        return ImplicitResidual(r, d_F, d_rate, None, None, None, None, None, lM, vM)
+    d_l = total(live.astype(float), 0.0, 0.0)
+    d_v = dfiber_dvM * cos_a * cos_a
     d_a = np.where(a_live, fl * fv, 0.0) * cos_a
-    return ImplicitResidual(r, d_F, d_rate, d_l, d_v, d_a, lM, vM)
+    d_ref = -k_srs * fl * ds * cos_a
+    d_onset = p.srs_gamma * fl * s * cos_a
+    return ImplicitResidual(r, d_F, d_rate, d_l, d_v, d_a, d_ref, d_onset, lM, vM)
+
+
+def fiber_length_with_partials(normalized_tendon_force, mtu_length, p):
+    """Fiber length [m] from geometry, with ``dlM/dF~T`` and ``dlM/dlMT`` (floats)."""
+    F = np.asarray(normalized_tendon_force, dtype=float)
+    lMT = np.asarray(mtu_length, dtype=float)
+    lTs, kT, lM0 = p.tendon_slack_length, p.tendon_stiffness, p.optimal_fiber_length
+    q_raw = F + curves.TENDON_C3
+    q_live = q_raw > TENDON_FORCE_OFFSET_FLOOR
+    q = np.where(q_live, q_raw, TENDON_FORCE_OFFSET_FLOOR)
+    lT = lTs * (curves.TENDON_C2 + np.log(q / curves.TENDON_C1) / kT)
+    along_raw = lMT - lT
+    live = along_raw > FIBER_PROJECTION_FLOOR * lM0
+    along = np.where(live, along_raw, FIBER_PROJECTION_FLOOR * lM0)
+    h = fiber_thickness(p)
+    lM = np.sqrt(along * along + h * h)
+    cos_a = along / lM
+    d_F = np.where(live & q_live, -cos_a * lTs / (kT * q), 0.0)
+    d_l = np.where(live, cos_a, 0.0)
+    return lM, d_F, d_l

@@ -131,6 +131,17 @@ def srs_stretch_derivative(stretch, delta=SRS_DELTA, width=0.0):
     return _logistic(stretch / width) - _logistic((stretch - delta) / width)
 
 
+def srs_stretch_and_derivative(stretch, delta=SRS_DELTA, width=0.0):
+    """``(s, ds/d(dl~))`` for floats, sharing the exponentials of the smooth law."""
+    stretch = np.asarray(stretch, dtype=float)
+    if width == 0.0:
+        inside = (stretch >= 0.0) & (stretch < delta)
+        return np.clip(stretch, 0.0, delta), inside.astype(float)
+    u0, u1 = stretch / width, (stretch - delta) / width
+    value = width * (np.logaddexp(0.0, u0) - np.logaddexp(0.0, u1))
+    return value, _logistic(u0) - _logistic(u1)
+
+
 def srs_force_normalized(stretch, fL, onset_activation, gamma=SRS_GAMMA, delta=SRS_DELTA,
                          width=0.0):
     """Normalized SRS force ``F_SRS / F0 = gamma * a_b * fL(lM~) * s(dl~)``."""

@@ -13,11 +13,13 @@ with SNOPT (SPEC 7), the equilibrium slopes ``dF_T/da`` by central
 differences, and a final minimum-norm Newton correction of the free
 activations so that the balance holds to round-off.
 
-Below its minimum activation ``a_min`` a muscle's contractile element does not
-change (``mechanics``), so ``F_T,m`` is flat there. The program is solved on
-``[a_min, a_max]``, where it is smooth; muscles that end at ``a_min`` are then
-set to 0, which changes no force (the SRS element has no force at the onset
-reference) and lowers the effort: the least-effort solution on ``[0, a_max]``.
+Below its minimum activation ``a_min`` (0.01, OpenSim's ``minimum_activation``
+of these muscles) a muscle's contractile element does not change
+(``mechanics``), so ``F_T,m`` is flat there and the problem has a kink at
+``a_min``. Activations are therefore bounded below by ``a_min``, as in OpenSim:
+every muscle keeps at least that activation (and the SRS that goes with it),
+and the same bound holds in the activation problem (``srs_drake.fit``), so
+that its solutions and these baselines describe the same muscles.
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
     ``moment_arms`` is (N, K) about the K ``coordinates`` to balance and
     ``gravity_torques`` (K,) the generalized gravity forces there. Raises
     ``ValueError`` naming the coordinates when the posture cannot be held with
-    activations in ``[0, upper]``.
+    activations in ``[a_min, upper]``.
     """
     n = parameters.size
     F0 = parameters.max_isometric_force
@@ -111,7 +113,6 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
         options.SetOption(solver.solver_id(), key, value)
     result = solver.Solve(prog, guess, options)
     act = np.clip(result.GetSolution(a), lower, upper)
-    act[act <= lower * (1 + 1e-9)] = 0.0
     # Minimum-norm Newton correction of the free activations: exact balance.
     for _ in range(8):
         g = balance(act)
@@ -128,6 +129,7 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
                           if abs(v) > BALANCE_TOLERANCE)
         raise ValueError(
             f"the posture cannot be held by the muscles with activations in [0, {upper:g}] "
+            f"(at least each muscle's minimum activation) "
             f"(solver: {result.get_solution_result().name}; unbalanced: {worst})")
     F = forces(act)
     return BaselineActivations(

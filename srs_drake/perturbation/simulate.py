@@ -16,9 +16,11 @@ about 20. Halving the accuracy setting changes the joint-angle changes at
 
 The states are recorded at every integrator step (the simulation stops at
 50 ms so that the report time is a step) and resampled at ``sample_period``
-by cubic Hermite interpolation with the time derivatives at the steps; the
-derived quantities (torques, COP, force components) are evaluated from the
-Diagram at each resampled state.
+by cubic Hermite interpolation with the time derivatives at the steps; with
+``exact_samples`` the simulation stops at every sample instead (slower, no
+interpolation: for trials whose kinematics are differentiated). The derived
+quantities (torques, COP, force components) are evaluated from the Diagram
+at each resampled state.
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ class PerturbationOptions:
     max_step: float = 1e-2
     sample_period: float = 1e-3
     srs_smoothing_width: float = 0.0
+    exact_samples: bool = False  # stop at every sample instead of interpolating between steps
 
     def __post_init__(self) -> None:
         if self.direction not in DIRECTIONS:
@@ -91,8 +94,11 @@ class PerturbationResult:
     options: PerturbationOptions
     coordinates: dict[str, str]  # short joint name -> coordinate
     time: np.ndarray
+    positions: np.ndarray  # (T, nq) generalized positions
+    velocities: np.ndarray  # (T, nv)
     angles: dict[str, np.ndarray]  # rad, by short joint name
     torques: dict[str, np.ndarray]  # muscle torque, N m
+    generalized_muscle_forces: np.ndarray  # (T, nv)
     platform: dict[str, np.ndarray]  # position, velocity, acceleration
     platform_acceleration_simulated: np.ndarray
     cop_anterior_of_ankle: np.ndarray  # m
@@ -235,7 +241,13 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
     simulator.set_monitor(record)
     start = time.perf_counter()
     simulator.Initialize()
-    for stop in (*[t for t in REPORT_TIMES if t < options.duration], options.duration):
+    if options.exact_samples:
+        n = int(round(options.duration / options.sample_period))
+        stops = np.unique(np.r_[np.linspace(0.0, options.duration, n + 1)[1:],
+                                [t for t in REPORT_TIMES if t < options.duration]])
+    else:
+        stops = (*[t for t in REPORT_TIMES if t < options.duration], options.duration)
+    for stop in stops:
         simulator.AdvanceTo(stop)
     wall = time.perf_counter() - start
     steps = integrator.get_num_steps_taken()
@@ -323,7 +335,9 @@ def _post_process(setup, context, options, baseline, posture, params, step_times
     angles = {short: X[model.position_index(name)] for short, name in coords.items()}
     torques = {short: torque[:, model.velocity_index(name)] for short, name in coords.items()}
     return PerturbationResult(
-        options=options, coordinates=coords, time=t, angles=angles, torques=torques,
+        options=options, coordinates=coords, time=t, positions=X[:plant.num_positions()].T.copy(),
+        velocities=X[plant.num_positions():].T.copy(), angles=angles, torques=torques,
+        generalized_muscle_forces=torque,
         platform=plat, platform_acceleration_simulated=accel_sim, cop_anterior_of_ankle=cop,
         muscle_names=params.names, tendon_force=comps["tendon"], srs_force_along=comps["srs"],
         active_force_along=comps["active"], passive_force_along=comps["passive"],

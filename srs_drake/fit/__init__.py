@@ -1,0 +1,2 @@
+"""The activation problem (SPEC 5): constant baseline activations that reproduce
+inverse-dynamics torques, by direct collocation."""

@@ -1,0 +1,258 @@
+"""The collocation equations solved knot by knot: the activation problem in reduced space.
+
+For fixed activations ``a`` and MTU-length offsets, the problem's equality
+constraints determine every other variable, one knot after the other, each
+muscle on its own:
+
+- at t0 the fibers are isometric: ``F~T_0`` is the static equilibrium at
+  ``lMT_0`` (``mechanics.static_equilibrium``), ``dF~T_0 = kT (F~T_0 + c3) vMT_0 / lTs``,
+  and the SRS reference is the fiber length there;
+- from knot j-1 to j the trapezoidal collocation (DirectCollocation's defect
+  for these linear dynamics) gives ``dF~T_j = 2 (F~T_j - F~T_j-1)/h - dF~T_j-1``,
+  and the force balance ``implicit_residual(F~T_j, dF~T_j, ...) = 0`` is solved for
+  ``F~T_j`` by Newton's method (vectorized over muscles).
+
+Forward sensitivities of every ``F~T_j`` with respect to each muscle's own
+activation and offset follow by the implicit-function theorem at each knot,
+so the reduced objective (torque tracking plus effort, a function of 2N
+variables) has an exact gradient. ``ActivationProblem.solve`` minimizes it
+with SNOPT and hands the result to the full DirectCollocation program.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from srs_drake.muscle import curves, mechanics
+
+NEWTON_TOLERANCE = 1e-12
+NEWTON_ITERATIONS = 30
+
+
+class MarchError(RuntimeError):
+    """Newton's method failed at a knot."""
+
+
+@dataclasses.dataclass
+class March:
+    F: np.ndarray  # (M, N) normalized tendon force at the knots
+    dF: np.ndarray  # (M, N)  # noqa: N815 (the symbol of the equations)
+    lref: np.ndarray  # (N,) m
+    S: np.ndarray  # (M, N, 2): dF~T/d(a), dF~T/d(offset in mm)
+    a: np.ndarray = None
+    offset_mm: np.ndarray = None
+
+
+def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None = None,
+          knots: int | None = None) -> March:
+    """Solve the collocation equations knot by knot (module doc).
+
+    ``previous`` (a march at nearby activations and offsets) gives Newton's method
+    its first guess through the sensitivities: ``F~T_j ~ previous + S_j d(theta)``.
+    """
+    p, N, h = problem.p, problem.N, problem.h
+    M = problem.M if knots is None else knots
+    MM = 1e-3
+    lmt = problem.lmt_rec[:M] + MM * offset_mm[None, :]
+    vmt = problem.vmt_rec[:M]
+    kT, lTs = p.tendon_stiffness, p.tendon_slack_length
+    c3 = curves.TENDON_C3
+    F = np.zeros((M, N))
+    dF = np.zeros((M, N))
+    S = np.zeros((M, N, 2))
+    D = np.zeros((M, N, 2))
+
+    # Knot 0: static equilibrium, reference captured there (Newton from the previous
+    # march when there is one, bisection otherwise).
+    F0 = _static_start(lmt[0], a, p, previous.F[0] if previous is not None else None)
+    lref, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F0, lmt[0], p)
+    dF0 = kT * (F0 + c3) * vmt[0] / lTs
+    pv = _with(p, lref, a)
+    r = mechanics.implicit_residual(F0, dF0, lmt[0], vmt[0], a, pv)
+    G_F = r.d_tendon_force + r.d_tendon_force_rate * kT * vmt[0] / lTs + r.d_reference * dlM_dF
+    G_a = r.d_activation + r.d_onset_activation
+    G_off = MM * (r.d_mtu_length + r.d_reference * dlM_dl)
+    S[0, :, 0] = -G_a / G_F
+    S[0, :, 1] = -G_off / G_F
+    D[0] = (kT * vmt[0] / lTs)[:, None] * S[0]
+    L = np.stack([dlM_dF * S[0, :, 0], dlM_dF * S[0, :, 1] + MM * dlM_dl], axis=1)
+    F[0], dF[0] = F0, dF0
+
+    if previous is not None:
+        shift = np.stack([a - previous.a, offset_mm - previous.offset_mm], axis=1)
+        predicted = previous.F + np.einsum("jnt,nt->jn", previous.S, shift)
+    for j in range(1, M):
+        Fj = predicted[j] if previous is not None else F[j - 1] + h * dF[j - 1]
+        for _ in range(NEWTON_ITERATIONS):
+            dFj = 2.0 * (Fj - F[j - 1]) / h - dF[j - 1]
+            r = mechanics.implicit_residual(Fj, dFj, lmt[j], vmt[j], a, pv)
+            slope = r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h)
+            step = r.residual / slope
+            if np.max(np.abs(step)) < NEWTON_TOLERANCE:
+                break  # the partials at Fj serve the sensitivities below
+            Fj = Fj - step
+        else:
+            worst = int(np.argmax(np.abs(step)))
+            raise MarchError(f"Newton's method did not converge at knot {j} for muscle "
+                             f"{problem.trial.muscles[worst]}")
+        history = r.d_tendon_force_rate[:, None] * (-2.0 * S[j - 1] / h - D[j - 1])
+        direct = np.stack([r.d_activation + r.d_onset_activation, MM * r.d_mtu_length], axis=1)
+        S[j] = -(history + direct + r.d_reference[:, None] * L) / slope[:, None]
+        D[j] = 2.0 * (S[j] - S[j - 1]) / h - D[j - 1]
+        F[j], dF[j] = Fj, dFj
+    return March(F, dF, lref, S, a.copy(), offset_mm.copy())
+
+
+def _static_start(lmt0, a, p, guess):
+    """Static equilibrium at t0; Newton on the isometric force balance from ``guess``."""
+    if guess is not None:
+        F = guess.copy()
+        for _ in range(20):
+            r, _ = mechanics.isometric_fiber_force_along_tendon(F, lmt0, a, p)
+            h = 1e-7
+            r_up, _ = mechanics.isometric_fiber_force_along_tendon(F + h, lmt0, a, p)
+            slope = (r_up - r) / h - 1.0
+            step = (r - F) / slope
+            F = F - step
+            if np.max(np.abs(step)) < 1e-13:
+                # One more Newton step on the exact residual keeps full precision.
+                return F
+    return mechanics.static_equilibrium(lmt0, a, p)
+
+
+def residuals(problem, a: np.ndarray, offset_mm: np.ndarray, weight: float,
+              previous: March | None = None, static: bool = False):
+    """Least-squares residuals of the scaled objective and their Jacobian in (a, offset_mm).
+
+    ``objective = |e|^2`` with ``e = [sqrt(c_j / S) (T_jk - T_ID,jk) ; sqrt(w / S) a]``
+    (``c_j`` trapezoid weights, ``S`` the cost scale). ``static``: only the first
+    knot, weighted by the whole window (the posture held throughout).
+    """
+    m = march(problem, a, offset_mm, previous, knots=1 if static else None)
+    c = np.array([problem.options.window]) if static else problem.trapezoid_weights()
+    F0 = problem.p.max_isometric_force
+    N, K = problem.N, problem.K
+    M = c.size
+    arms = problem.arms[:M]
+    torques = np.einsum("jnk,n,jn->jk", arms, F0, m.F)
+    root = np.sqrt(c / problem.cost_scale)[:, None]
+    e_track = (root * (torques - problem.id_torques[:M])).ravel()
+    root_w = np.sqrt(weight / problem.cost_scale)
+    e = np.concatenate([e_track, root_w * a])
+    # d T_jk / d theta_n = arms_jnk F0_n S_jn
+    base = arms * F0[None, :, None]  # (M, N, K)
+    J = np.zeros((M * K + N, 2 * N))
+    for t in range(2):
+        block = root[:, :, None] * np.transpose(base * m.S[:, :, t][:, :, None], (0, 2, 1))
+        J[:M * K, t * N:(t + 1) * N] = block.reshape(M * K, N)
+    J[M * K:, :N] = root_w * np.eye(N)
+    return e, J, m
+
+
+def _bounded_least_squares(H, g, lo, hi):
+    """Minimize 0.5 d'Hd + g'd subject to lo <= d <= hi (H positive definite): an
+    active-set method on a problem of 2N variables, starting with the variables
+    that sit on a bound and are pushed against it held there."""
+    n = g.size
+    d = np.clip(np.zeros(n), lo, hi)
+    free = ~(((lo >= 0.0) & (g > 0.0)) | ((hi <= 0.0) & (g < 0.0)))
+    for _ in range(4 * n + 10):
+        fixed = ~free
+        d_new = d.copy()
+        if free.any():
+            rhs = -(g[free] + H[np.ix_(free, fixed)] @ d[fixed])
+            d_new[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+        outside = (d_new < lo - 1e-15) | (d_new > hi + 1e-15)
+        if outside.any():
+            # Step to the boundary along d -> d_new and fix the first variable hit.
+            delta = d_new - d
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_hit = np.where(delta < 0, (lo - d) / delta, np.where(delta > 0, (hi - d) / delta,
+                                                                       np.inf))
+            t_hit[~outside] = np.inf
+            k = int(np.argmin(t_hit))
+            d = d + min(max(t_hit[k], 0.0), 1.0) * delta
+            d[k] = lo[k] if delta[k] < 0 else hi[k]
+            free[k] = False
+            continue
+        d = d_new
+        grad = H @ d + g
+        release = (~free) & (((d <= lo + 1e-15) & (grad < 0)) | ((d >= hi - 1e-15) & (grad > 0)))
+        if not release.any():
+            return d
+        free[int(np.flatnonzero(release)[np.argmax(np.abs(grad[release]))])] = True
+    return d
+
+
+def solve_reduced(problem, weight: float, a0: np.ndarray, offset0: np.ndarray,
+                  max_iterations: int = 50, tolerance: float = 1e-5, static: bool = False):
+    """Bound-constrained Levenberg-Marquardt on the reduced least-squares problem.
+
+    Returns ``(a, offset_mm, march, iterations)``. The Gauss-Newton model uses the
+    exact Jacobian of the residuals (``residuals``); steps stay inside the bounds.
+    ``static`` fits the first knot only with the offsets held at zero.
+    """
+    N = problem.N
+    tol_mm = 0.0 if static else problem.options.mtu_length_tolerance / 1e-3
+    lo = np.r_[np.asarray(problem.p.min_activation, dtype=float), np.full(N, -tol_mm)]
+    hi = np.r_[np.full(N, problem.options.max_activation), np.full(N, tol_mm)]
+    x = np.clip(np.r_[a0, offset0], lo, hi)
+    previous = None if static else getattr(problem, "_last_march", None)
+    try:
+        e, J, m = residuals(problem, x[:N], x[N:], weight, previous, static)
+    except MarchError:
+        e, J, m = residuals(problem, x[:N], x[N:], weight, None, static)
+    value = float(e @ e)
+    mu = 1e-6
+    iteration = 0
+    for iteration in range(1, max_iterations + 1):
+        g = J.T @ e
+        H = J.T @ J
+        scale = np.maximum(np.diag(H), 1e-12)
+        # Converged when the Gauss-Newton model itself predicts a negligible decrease.
+        newton = _bounded_least_squares(H + 1e-12 * np.diag(scale), g, lo - x, hi - x)
+        if -(g @ newton + 0.5 * newton @ H @ newton) <= tolerance * max(value, 1e-300):
+            break
+        while True:
+            step = _bounded_least_squares(H + mu * np.diag(scale), g, lo - x, hi - x)
+            trial = np.clip(x + step, lo, hi)
+            try:
+                e_t, J_t, m_t = residuals(problem, trial[:N], trial[N:], weight, m, static)
+                value_t = float(e_t @ e_t)
+            except MarchError:
+                value_t = np.inf
+            predicted = -(g @ step + 0.5 * step @ H @ step)
+            if value_t < value:
+                break
+            mu *= 10.0
+            if mu > 1e10:
+                if not static:
+                    problem._last_march = m
+                return x[:N], x[N:], m, iteration
+        gain = (value - value_t) / max(predicted, 1e-300)
+        mu = mu * (0.3 if gain > 0.75 else 1.0 if gain > 0.25 else 3.0)
+        span = np.where(hi > lo, hi - lo, 1.0)
+        converged = value - value_t <= tolerance * max(value, 1e-300) or \
+            np.max(np.abs(trial - x) / span) < 1e-9
+        x, e, J, m, value = trial, e_t, J_t, m_t, value_t
+        if converged:
+            break
+    if not static:
+        problem._last_march = m  # the next solve's Newton predictor
+    return x[:N], x[N:], m, iteration
+
+
+class _View:
+    def __init__(self, base, **fields):
+        self._base = base
+        self.__dict__.update(fields)
+
+    def __getattr__(self, name):
+        return getattr(self._base, name)
+
+
+def _with(p, lref, onset):
+    return _View(p, srs_reference_fiber_length=lref, onset_activation=onset)
+

@@ -1,0 +1,51 @@
+"""Forward simulation of the muscles alone along given MTU lengths (checks of a fit).
+
+``MuscleTendonUnits`` driven by a ``TrajectorySource`` of the MTU lengths
+(cubic spline, its derivative the MTU velocity) at constant activations,
+from static equilibrium at the first sample with the SRS reference captured
+there, integrated with Radau3 (the muscles at minimum activation are stiff).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from srs_drake.muscle.equilibrium import equilibrate
+from srs_drake.muscle.parameters import MuscleParameters
+from srs_drake.muscle.system import MuscleTendonUnits
+
+
+def simulate_muscles(parameters: MuscleParameters, activations: np.ndarray, times: np.ndarray,
+                     mtu_length: np.ndarray, accuracy: float = 1e-8) -> np.ndarray:
+    """Tendon forces [N], (len(times), N), along ``mtu_length`` (len(times), N)."""
+    n = parameters.size
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+        times, np.asarray(mtu_length, dtype=float).T, False)
+    builder = DiagramBuilder()
+    muscles = builder.AddSystem(MuscleTendonUnits(parameters))
+    source = builder.AddSystem(TrajectorySource(spline, 1))
+    split = builder.AddSystem(Demultiplexer([n, n]))
+    act = builder.AddSystem(ConstantVectorSource(np.asarray(activations, dtype=float)))
+    builder.Connect(source.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(0), muscles.GetInputPort("mtu_length"))
+    builder.Connect(split.get_output_port(1), muscles.GetInputPort("mtu_velocity"))
+    builder.Connect(act.get_output_port(), muscles.GetInputPort("activation"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    context.SetTime(times[0])
+    mctx = muscles.GetMyMutableContextFromRoot(context)
+    equilibrate(muscles, mctx, activation=activations, mtu_length=mtu_length[0])
+    simulator = Simulator(diagram, context)
+    integrator = ResetIntegratorFromFlags(simulator, "radau3", 1e-3)
+    integrator.set_target_accuracy(accuracy)
+    simulator.Initialize()
+    out = np.zeros((times.size, n))
+    out[0] = muscles.GetOutputPort("tendon_force").Eval(mctx)
+    for k, t in enumerate(times[1:], start=1):
+        simulator.AdvanceTo(t)
+        out[k] = muscles.GetOutputPort("tendon_force").Eval(mctx)
+    return out

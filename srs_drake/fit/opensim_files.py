@@ -1,0 +1,122 @@
+"""Read OpenSim's table files: ``.mot`` and ``.sto`` (Storage format, version 1).
+
+The format (OpenSim documentation, "Storage (.sto) Files" and "Motion (.mot)
+Files"; written by OpenSim's ``Storage::print``): a name line, ``key=value``
+header lines (``version``, ``nRows``, ``nColumns``, ``inDegrees``), free
+description lines, a line ``endheader``, a tab-separated row of column labels
+starting with ``time``, then one row of numbers per time. OpenSim's newer
+``STOFileAdapter`` (``version=3``) writes the same layout with more header keys.
+Errors name the file and, where it applies, the column.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+class TrialFileError(ValueError):
+    """A trial file that is missing, malformed, or inconsistent with the others."""
+
+
+@dataclasses.dataclass(frozen=True)
+class OpenSimTable:
+    path: Path
+    name: str
+    header: dict[str, str]
+    labels: tuple[str, ...]  # without "time"
+    time: np.ndarray
+    data: np.ndarray  # (rows, columns)
+
+    @property
+    def in_degrees(self) -> bool:
+        return self.header["indegrees"].lower() in ("yes", "true")
+
+    def column(self, label: str) -> np.ndarray:
+        try:
+            return self.data[:, self.labels.index(label)]
+        except ValueError:
+            raise TrialFileError(f"{self.path}: missing column {label!r} (columns: "
+                                 f"{', '.join(self.labels)})") from None
+
+    def has(self, label: str) -> bool:
+        return label in self.labels
+
+
+def read_table(path: str | Path, require_in_degrees: bool = True) -> OpenSimTable:
+    """Parse a ``.mot``/``.sto`` file (module doc)."""
+    path = Path(path)
+    if not path.exists():
+        raise TrialFileError(f"{path}: no such file")
+    lines = path.read_text().splitlines()
+    try:
+        end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
+    except StopIteration:
+        raise TrialFileError(f"{path}: no 'endheader' line (not an OpenSim .sto/.mot file)") \
+            from None
+    header = {}
+    for line in lines[:end]:
+        key, sep, value = line.partition("=")
+        if sep:
+            header[key.strip().lower()] = value.strip()
+    if require_in_degrees and "indegrees" not in header:
+        raise TrialFileError(f"{path}: the header has no 'inDegrees' line, so the angle units "
+                             "are unknown")
+    if end + 1 >= len(lines):
+        raise TrialFileError(f"{path}: no column labels after 'endheader'")
+    labels = lines[end + 1].split("\t") if "\t" in lines[end + 1] else lines[end + 1].split()
+    labels = [label.strip() for label in labels if label.strip()]
+    if not labels or labels[0].lower() != "time":
+        raise TrialFileError(f"{path}: the first column must be 'time', got "
+                             f"{labels[0] if labels else 'nothing'!r}")
+    rows = []
+    for number, line in enumerate(lines[end + 2:], start=end + 3):
+        if not line.strip():
+            continue
+        fields = line.split()
+        if len(fields) != len(labels):
+            raise TrialFileError(f"{path}: line {number} has {len(fields)} values for "
+                                 f"{len(labels)} columns")
+        try:
+            rows.append([float(v) for v in fields])
+        except ValueError:
+            raise TrialFileError(f"{path}: line {number} holds a value that is not a number") \
+                from None
+    if len(rows) < 2:
+        raise TrialFileError(f"{path}: fewer than two rows of data")
+    data = np.array(rows)
+    for j, label in enumerate(labels):
+        bad = ~np.isfinite(data[:, j])
+        if bad.any():
+            raise TrialFileError(f"{path}: column {label!r} is not finite at time "
+                                 f"{data[int(np.flatnonzero(bad)[0]), 0]:g}")
+    t = data[:, 0]
+    if np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise TrialFileError(f"{path}: column 'time' does not increase after {t[k]:g}")
+    return OpenSimTable(path, lines[0].strip(), header, tuple(labels[1:]), t, data[:, 1:])
+
+
+def check_same_time_grid(tables: list[OpenSimTable], tolerance: float = 1e-9) -> np.ndarray:
+    """The common time column; ``TrialFileError`` naming both files if they differ."""
+    first = tables[0]
+    for other in tables[1:]:
+        if other.time.shape != first.time.shape or np.max(np.abs(other.time - first.time)) \
+                > tolerance:
+            raise TrialFileError(
+                f"time grids differ: {first.path.name} has {first.time.size} rows from "
+                f"{first.time[0]:g} to {first.time[-1]:g} s, {other.path.name} has "
+                f"{other.time.size} rows from {other.time[0]:g} to {other.time[-1]:g} s")
+    return first.time
+
+
+def to_radians(table: OpenSimTable, label: str, rotational: bool) -> np.ndarray:
+    values = table.column(label)
+    return np.radians(values) if (rotational and table.in_degrees) else values
+
+
+def is_finite_number(x) -> bool:
+    return isinstance(x, float) and math.isfinite(x)

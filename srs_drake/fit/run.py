@@ -1,0 +1,233 @@
+"""``srs-drake fit``: load a trial, solve the activation problem, check and write it."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from srs_drake import provenance
+from srs_drake.fit.consistency import simulate_muscles
+from srs_drake.fit.problem import ActivationProblem, FitOptions, FitSolution
+from srs_drake.fit.synthetic import TRIAL_NAMES, synthetic_trial
+from srs_drake.fit.tradeoff import TradeOff, sweep
+from srs_drake.fit.trial import Trial, load_opensim_trial
+from srs_drake.musculoskeletal.model_files import ModelDescription, load_model_description
+
+
+@dataclasses.dataclass(frozen=True)
+class FitRequest:
+    trial: str = "synthetic-backward"  # a synthetic trial name or a folder of OpenSim files
+    model: str = "standing2d"
+    window: float = 0.05
+    srs: bool = True
+    tendon_stiffness_scale: float = 1.0
+    weight: float | None = None  # None: trade-off sweep
+    check_consistency: bool = True
+
+
+@dataclasses.dataclass
+class FitOutcome:
+    request: FitRequest
+    trial: Trial
+    problem: ActivationProblem
+    solution: FitSolution
+    tradeoff: TradeOff | None
+    consistency: dict | None
+
+
+@lru_cache(maxsize=8)
+def _synthetic(name: str, model: str, duration: float) -> Trial:
+    return synthetic_trial(name, model=model, duration=duration)
+
+
+def fit_coordinates(description: ModelDescription) -> tuple[str, ...]:
+    return tuple(c for c in description.free_coordinates if c != "platform_tx")
+
+
+def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
+    if request.trial in TRIAL_NAMES:
+        if description.name not in ("standing2d", "leg3d"):
+            raise ValueError(f"synthetic trials exist for the built-in models, not "
+                             f"{description.name!r}; give a folder of OpenSim files")
+        return _synthetic(request.trial, description.name, max(0.1, request.window))
+    coords = fit_coordinates(description)
+    rotational = {c.name: c.motion_type == "rotational" for c in description.coordinates}
+    return load_opensim_trial(request.trial, description.muscle_names, coords, rotational)
+
+
+def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict:
+    """Forward-simulate the muscles along the optimized MTU lengths at the found
+    activations and compare with the collocation's tendon forces and torques."""
+    forces = simulate_muscles(problem.p, solution.activations, solution.times,
+                              solution.mtu_length)
+    torques = np.array([problem.arms[j].T @ forces[j] for j in range(problem.M)])
+
+    def rel_rms(a, b):
+        return float(np.sqrt(np.mean((a - b) ** 2)) / max(np.sqrt(np.mean(b ** 2)), 1e-12))
+
+    return {"tendon_force_relative_rms": rel_rms(forces, solution.tendon_force),
+            "torque_relative_rms": rel_rms(torques, solution.torques),
+            "method": "MuscleTendonUnits forward simulation (Radau3, accuracy 1e-8) along the "
+                      "optimized MTU lengths"}
+
+
+def run_fit(request: FitRequest, progress=None) -> FitOutcome:
+    description = load_model_description(request.model)
+    trial = load_trial(request, description)
+    options = FitOptions(window=request.window, srs=request.srs,
+                         tendon_stiffness_scale=request.tendon_stiffness_scale)
+    problem = ActivationProblem(trial, description.muscle_parameters, options)
+    if request.weight is None:
+        tradeoff = sweep(problem, progress=progress)
+        solution = tradeoff.chosen
+    else:
+        if not (math.isfinite(request.weight) and request.weight >= 0):
+            raise ValueError(f"weight must be a non-negative number, got {request.weight!r}")
+        tradeoff = None
+        solution = problem.solve(request.weight)
+    consistency = consistency_check(problem, solution) if request.check_consistency else None
+    return FitOutcome(request, trial, problem, solution, tradeoff, consistency)
+
+
+def summary(outcome: FitOutcome) -> dict:
+    s, trial = outcome.solution, outcome.trial
+    rmse = {c: float(v) for c, v in zip(trial.coordinates, s.rmse)}
+    rmse["mean"] = float(np.mean(s.rmse))
+    out = {
+        "trial": trial.label,
+        "synthetic": trial.synthetic,
+        "trial_description": trial.description,
+        "model": outcome.request.model,
+        "request": dataclasses.asdict(outcome.request),
+        "rmse_nm": rmse,
+        "weight": s.weight,
+        "weight_units": "N^2 m^2 s (SPEC 5 objective)",
+        "picked_by": "trade-off curvature" if outcome.tradeoff else "given",
+        "solver": s.solver,
+        "status": s.status,
+        "iterations": s.iterations,
+        "reduced_space_iterations": s.reduced_iterations,
+        "solve_seconds": s.solve_seconds,
+        "mean_activation": float(np.mean(s.activations)),
+        "activations": dict(zip(trial.muscles, s.activations.tolist())),
+        "mtu_length_offsets_mm": dict(zip(trial.muscles, s.mtu_offset_mm.tolist())),
+        "tracking_cost": s.tracking_cost,
+        "effort": s.effort,
+        "consistency": outcome.consistency,
+    }
+    if outcome.tradeoff:
+        out["tradeoff_seconds"] = outcome.tradeoff.seconds
+    if "true_activations" in trial.meta:
+        out["true_activations"] = trial.meta["true_activations"]
+    return out
+
+
+def _csv(columns: dict[str, np.ndarray | list]) -> str:
+    names = list(columns)
+    lines = [",".join(names)]
+    for row in zip(*(columns[n] for n in names)):
+        lines.append(",".join(v if isinstance(v, str) else f"{float(v):.10g}" for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def fit_figure(outcome: FitOutcome) -> Figure:
+    s, trial = outcome.solution, outcome.trial
+    K = len(trial.coordinates)
+    fig = Figure(figsize=(4.0 * K, 3.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, K))
+    for k, (ax, c) in enumerate(zip(axes, trial.coordinates)):
+        t = (s.times - s.times[0]) * 1e3
+        ax.plot(t, s.id_torques[:, k], "k-", label="inverse dynamics")
+        ax.plot(t, s.torques[:, k], "r--", label="muscles (fit)")
+        ax.set_title(f"{c} (RMSE {s.rmse[k]:.3f} N m)", fontsize=9)
+        ax.set_xlabel("time [ms]")
+        ax.grid(True, lw=0.3)
+    axes[0].set_ylabel("joint torque [N m]")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{trial.label}: {'SRS' if outcome.request.srs else 'no SRS'}, kT "
+                 f"x{outcome.request.tendon_stiffness_scale:g}, w = {s.weight:.3g}")
+    return fig
+
+
+def tradeoff_figure(tradeoff: TradeOff, title: str) -> Figure:
+    fig = Figure(figsize=(5.5, 4.2), layout="constrained")
+    ax = fig.subplots()
+    rows = tradeoff.table()
+    x = [r["effort"] for r in rows]
+    y = [r["rmse_mean_Nm"] for r in rows]
+    ax.loglog(x, y, "o-", ms=4)
+    p = rows[tradeoff.pick]
+    ax.loglog([p["effort"]], [p["rmse_mean_Nm"]], "r*", ms=14,
+              label=f"pick: w = {p['weight']:.3g}")
+    ax.set_xlabel("effort, sum of squared activations [-]")
+    ax.set_ylabel("tracking error, mean torque RMSE [N m]")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend()
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def write_fit_outputs(outcome: FitOutcome, out_dir: Path) -> dict[str, Path]:
+    out_dir = Path(out_dir)
+    s, trial = outcome.solution, outcome.trial
+    paths = {"activations": out_dir / "activations.csv", "torques": out_dir / "torques.csv",
+             "summary": out_dir / "summary.json", "fit": out_dir / "fit.png"}
+    torques = {"time": s.times}
+    for k, c in enumerate(trial.coordinates):
+        torques[f"{c}_id_Nm"] = s.id_torques[:, k]
+        torques[f"{c}_sim_Nm"] = s.torques[:, k]
+    figures = {"fit": fit_figure(outcome)}
+    texts = {"activations": _csv({"muscle": list(trial.muscles),
+                                  "activation": s.activations}),
+             "torques": _csv(torques)}
+    if outcome.tradeoff:
+        paths["tradeoff_csv"] = out_dir / "tradeoff.csv"
+        paths["tradeoff_png"] = out_dir / "tradeoff.png"
+        rows = outcome.tradeoff.table()
+        texts["tradeoff_csv"] = _csv({k: [r[k] if not isinstance(r[k], bool) else
+                                          float(r[k]) for r in rows]
+                                      for k in rows[0] if k != "status"})
+        figures["tradeoff_png"] = tradeoff_figure(outcome.tradeoff, trial.label)
+    data = summary(outcome)
+    data["versions"] = provenance.versions()
+    data["command"] = provenance.command_line()
+    for key, text in texts.items():
+        provenance.write_text(paths[key], text)
+    for key, fig in figures.items():
+        provenance.save_figure(fig, paths[key], dpi=120)
+    provenance.write_json(paths["summary"], data)
+    return paths
+
+
+def read_activations(path: str | Path, muscles) -> np.ndarray:
+    """Activations from an ``activations.csv`` (muscle,activation), in ``muscles`` order."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such activations file")
+    lines = [line.strip() for line in path.read_text().splitlines() if line.strip()]
+    if not lines or lines[0].replace(" ", "") != "muscle,activation":
+        raise ValueError(f"{path}: expected the header 'muscle,activation'")
+    values = {}
+    for number, line in enumerate(lines[1:], start=2):
+        name, _, value = line.partition(",")
+        try:
+            values[name.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"{path}: line {number}: {value!r} is not a number") from None
+    missing = [m for m in muscles if m not in values]
+    if missing:
+        raise ValueError(f"{path}: no activation for muscle {missing[0]!r}")
+    unknown = [m for m in values if m not in muscles]
+    if unknown:
+        raise ValueError(f"{path}: unknown muscle {unknown[0]!r}")
+    act = np.array([values[m] for m in muscles])
+    bad = ~np.isfinite(act) | (act < 0) | (act > 1)
+    if bad.any():
+        m = muscles[int(np.flatnonzero(bad)[0])]
+        raise ValueError(f"{path}: activation of {m!r} must be in [0, 1]")
+    return act

@@ -1,0 +1,85 @@
+"""The torque-fit comparison of SPEC 5 on the synthetic trials.
+
+For the synthetic forward and backward trials of standing2d and windows of 50
+and 100 ms: models without and with SRS, with standard and doubled tendon
+stiffness, each at the trade-off pick and with no effort term (w = 0);
+per-coordinate torque RMSE between ID and simulated torques.
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from srs_drake import provenance
+from srs_drake.fit.run import FitRequest, run_fit
+
+TRIALS = ("synthetic-forward", "synthetic-backward")
+WINDOWS = (0.05, 0.1)
+VARIANTS = [(srs, k) for srs in (False, True) for k in (1.0, 2.0)]
+
+
+def comparison(model: str = "standing2d", trials=TRIALS, windows=WINDOWS, progress=None
+               ) -> list[dict]:
+    rows = []
+    for trial, window, (srs, k), zero in itertools.product(trials, windows, VARIANTS,
+                                                          (False, True)):
+        if progress:
+            progress(f"torque fit: {trial}, {window * 1e3:g} ms, {'SRS' if srs else 'no SRS'}"
+                     f", kT x{k:g}, {'w = 0' if zero else 'trade-off'}")
+        outcome = run_fit(FitRequest(trial=trial, model=model, window=window, srs=srs,
+                                     tendon_stiffness_scale=k, weight=0.0 if zero else None,
+                                     check_consistency=False))
+        s = outcome.solution
+        rows.append({
+            "trial": trial, "window_s": window, "srs": srs, "tendon_stiffness_scale": k,
+            "weight": s.weight, "picked": not zero,
+            **{f"rmse_{c}_Nm": float(v) for c, v in zip(outcome.trial.coordinates, s.rmse)},
+            "rmse_mean_Nm": float(np.mean(s.rmse)),
+            "mean_activation": float(np.mean(s.activations)),
+            "status": s.status, "solve_seconds": s.solve_seconds,
+            "sweep_seconds": outcome.tradeoff.seconds if outcome.tradeoff else None,
+        })
+    return rows
+
+
+def table_markdown(rows: list[dict]) -> str:
+    coords = [k[5:-3] for k in rows[0] if k.startswith("rmse_") and k != "rmse_mean_Nm"]
+    head = ("| trial | window [ms] | SRS | kT | weight | " + " | ".join(
+        f"RMSE {c} [N m]" for c in coords) + " | mean RMSE [N m] | mean activation |")
+    lines = [head, "|" + "---|" * (7 + len(coords))]
+    for r in rows:
+        w = f"{r['weight']:.3g} (pick)" if r["picked"] else "0"
+        lines.append(
+            f"| {r['trial']} | {r['window_s'] * 1e3:g} | {'yes' if r['srs'] else 'no'} | "
+            f"x{r['tendon_stiffness_scale']:g} | {w} | "
+            + " | ".join(f"{r[f'rmse_{c}_Nm']:.4f}" for c in coords)
+            + f" | {r['rmse_mean_Nm']:.4f} | {r['mean_activation']:.4f} |")
+    return "\n".join(lines)
+
+
+def write_comparison(out_dir: Path, progress=None, **kwargs) -> tuple[list[dict], dict]:
+    out_dir = Path(out_dir)
+    rows = comparison(progress=progress, **kwargs)
+    paths = {"md": out_dir / "torque_fit.md", "json": out_dir / "torque_fit.json"}
+    provenance.write_text(paths["md"], table_markdown(rows) + "\n")
+    provenance.write_json(paths["json"], {"rows": rows, "versions": provenance.versions(),
+                                          "command": provenance.command_line()})
+    return rows, paths
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path("results/torque_fit"))
+    parser.add_argument("--model", default="standing2d")
+    args = parser.parse_args(argv)
+    rows, paths = write_comparison(args.out, model=args.model,
+                                   progress=lambda m: print(m, file=sys.stderr, flush=True))
+    print(table_markdown(rows))
+    print(f"wrote {paths['md']}, {paths['json']}")
+    return 0

@@ -1,0 +1,122 @@
+"""Trade-off between torque tracking and effort: a sweep of weights and its corner.
+
+The activation problem is solved for log-spaced weights ``w`` (SPEC units,
+N^2 m^2 s), from the largest down, each solve warm-started by extrapolating
+the two previous solutions' activations and offsets along log w (a secant
+predictor). Each point is a reduced-space Gauss-Newton solution (every
+constraint met to Newton's tolerance); the picked point is then certified by
+SNOPT on the full DirectCollocation program. The curve of tracking error (mean RMSE
+over the coordinates, N m) against effort (sum of squared activations) is an
+L-shaped curve; the chosen solution is its point of highest curvature (SPEC 5):
+beyond it, less effort costs a large rise in tracking error. Curvature is
+measured in log-log coordinates, each axis scaled to the range the sweep
+covers (effort may change by a few percent while the error changes by
+decades), as the signed Menger curvature (the inverse radius of the circle
+through three points) of each point with the nearest points at least 5 % of
+the curve's length before and after it, so that clusters of nearly equal
+solutions do not pass for corners; the corner bends toward the L's inside,
+so the largest positive value is picked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from srs_drake.fit.problem import ActivationProblem, FitSolution
+
+
+@dataclasses.dataclass
+class TradeOff:
+    solutions: list[FitSolution]  # in order of decreasing weight
+    pick: int
+    curvature: np.ndarray
+    seconds: float
+
+    @property
+    def chosen(self) -> FitSolution:
+        return self.solutions[self.pick]
+
+    def table(self) -> list[dict]:
+        rows = []
+        for i, s in enumerate(self.solutions):
+            rows.append({"weight": s.weight, "effort": s.effort,
+                         "tracking_cost": s.tracking_cost,
+                         "rmse_mean_Nm": float(np.mean(s.rmse)),
+                         "mean_activation": float(np.mean(s.activations)),
+                         "curvature": float(self.curvature[i]), "picked": i == self.pick,
+                         "status": s.status, "iterations": s.reduced_iterations,
+                         "solve_seconds": s.solve_seconds})
+        return rows
+
+
+def default_weights(problem: ActivationProblem, count: int = 20) -> np.ndarray:
+    """``count`` log-spaced weights over six decades of the problem's natural scale
+    (the torque scale squared times the window), largest first."""
+    return problem.cost_scale * np.logspace(0.0, -6.0, count)
+
+
+def corner(effort: np.ndarray, error: np.ndarray, weights: np.ndarray) -> tuple[int, np.ndarray]:
+    """Index of the highest curvature (module doc; interior points only) and the
+    curvatures. Points are ordered by decreasing weight."""
+    order = np.argsort(weights)[::-1]
+    x = np.log(np.maximum(np.asarray(effort, dtype=float)[order], 1e-300))
+    y = np.log(np.maximum(np.asarray(error, dtype=float)[order], 1e-300))
+    n = x.size
+    kappa_sorted = np.zeros(n)
+    if n < 3:
+        return 0, kappa_sorted
+    span_x, span_y = np.ptp(x), np.ptp(y)
+    x = (x - x.min()) / span_x if span_x > 0 else np.zeros(n)
+    y = (y - y.min()) / span_y if span_y > 0 else np.zeros(n)
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    scale = 0.05 * arc[-1]
+    for i in range(1, n - 1):
+        before = np.flatnonzero(arc[:i] <= arc[i] - scale)
+        after = np.flatnonzero(arc[i + 1:] >= arc[i] + scale)
+        if before.size == 0 or after.size == 0:
+            continue
+        j, k = before[-1], i + 1 + after[0]
+        ax, ay = x[i] - x[j], y[i] - y[j]
+        bx, by = x[k] - x[j], y[k] - y[j]
+        sides = np.hypot(ax, ay) * np.hypot(x[k] - x[i], y[k] - y[i]) * np.hypot(bx, by)
+        kappa_sorted[i] = 2.0 * (ax * by - ay * bx) / sides if sides > 0 else 0.0
+    kappa = np.empty(n)
+    kappa[order] = kappa_sorted
+    best = int(np.argmax(kappa_sorted)) if kappa_sorted.max() > 0 else \
+        int(np.argmax(np.abs(kappa_sorted)))
+    return int(order[best]), kappa
+
+
+def sweep(problem: ActivationProblem, weights: np.ndarray | None = None,
+          progress=None) -> TradeOff:
+    import time
+
+    weights = np.sort(np.asarray(default_weights(problem) if weights is None else weights,
+                                 dtype=float))[::-1]
+    start = time.perf_counter()
+    solutions = []
+    warm = None
+    for i, w in enumerate(weights):
+        if progress:
+            progress(f"weight {w:.3g}")
+        if i >= 2:
+            # Secant predictor along log w from the two previous solutions.
+            ratio = np.log(w / weights[i - 1]) / np.log(weights[i - 1] / weights[i - 2])
+            prev, prev2 = solutions[-1], solutions[-2]
+            warm = (prev.activations + ratio * (prev.activations - prev2.activations),
+                    prev.mtu_offset_mm + ratio * (prev.mtu_offset_mm - prev2.mtu_offset_mm))
+        sol = problem.solve(float(w), start=warm, certify=False)
+        solutions.append(sol)
+        warm = (sol.activations, sol.mtu_offset_mm)
+    effort = np.array([s.effort for s in solutions])
+    error = np.array([float(np.mean(s.rmse)) for s in solutions])
+    pick, kappa = corner(effort, error, weights)
+    chosen = solutions[pick]
+    certified = problem.certify(chosen.weight, problem.full_vector(
+        chosen.activations, chosen.mtu_offset_mm, chosen.march))
+    certified.reduced_iterations = chosen.reduced_iterations
+    certified.solve_seconds += chosen.solve_seconds  # its own solve plus the certification
+    solutions[pick] = certified
+    return TradeOff(solutions, pick, kappa, time.perf_counter() - start)

@@ -1,0 +1,251 @@
+"""The activation problem: trials and OpenSim loaders, the collocation, fits, trade-off."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from helpers import FIXTURES
+
+from srs_drake.cli import main
+from srs_drake.fit import condensed
+from srs_drake.fit.opensim_files import TrialFileError, read_table
+from srs_drake.fit.problem import ActivationProblem, FitError, FitOptions
+from srs_drake.fit.run import FitRequest, load_trial, read_activations, run_fit
+from srs_drake.fit.tradeoff import corner
+from srs_drake.fit.trial import load_opensim_trial, trial_from_kinematics
+from srs_drake.musculoskeletal.model_files import load_model_description
+from srs_drake.musculoskeletal.plant import load_model
+
+TRIAL_DIR = FIXTURES / "opensim_trial"
+COORDS = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
+
+
+@pytest.fixture(scope="module")
+def standing():
+    return load_model_description("standing2d")
+
+
+@pytest.fixture(scope="module")
+def backward(standing):
+    return load_trial(FitRequest(trial="synthetic-backward"), standing)
+
+
+@pytest.fixture(scope="module")
+def problem(standing, backward):
+    return ActivationProblem(backward, standing.muscle_parameters, FitOptions())
+
+
+# -- OpenSim files -------------------------------------------------------------
+
+
+def test_loads_files_written_by_opensim(standing):
+    """Fixture files written by OpenSim 4.6 (reference/make_opensim_trial_files.py)."""
+    trial = load_opensim_trial(TRIAL_DIR, standing.muscle_names, COORDS)
+    assert trial.time.size == 101 and trial.time[-1] == pytest.approx(0.1)
+    ik = read_table(TRIAL_DIR / "ik.mot")
+    assert ik.in_degrees
+    np.testing.assert_allclose(trial.kinematics["knee_angle_r"],
+                               np.radians(ik.column("knee_angle_r")))
+    id_table = read_table(TRIAL_DIR / "id.sto")
+    np.testing.assert_array_equal(trial.id_torques[:, 2], id_table.column("ankle_angle_r_moment"))
+    soleus = standing.muscle_names.index("soleus_r")
+    assert trial.moment_arms[0, soleus, 2] == pytest.approx(-0.0464, abs=5e-4)
+    assert trial.mtu_length[0, soleus] == pytest.approx(
+        read_table(next(TRIAL_DIR.glob("*_Length.sto"))).column("soleus_r")[0])
+
+
+def _copy(tmp_path):
+    folder = tmp_path / "trial"
+    shutil.copytree(TRIAL_DIR, folder)
+    return folder
+
+
+def _edit(path, transform):
+    path.write_text(transform(path.read_text()))
+
+
+def test_bad_trial_files(tmp_path, standing):
+    names = standing.muscle_names
+    folder = _copy(tmp_path)
+    length = next(folder.glob("*_Length.sto"))
+    _edit(length, lambda s: s.replace("soleus_r", "soleus_x"))
+    with pytest.raises(TrialFileError, match=r"_Length.sto: missing column 'soleus_r'"):
+        load_opensim_trial(folder, names, COORDS)
+
+    folder = _copy(tmp_path / "b")
+    arm = next(folder.glob("*_MomentArm_knee_angle_r.sto"))
+    _edit(arm, lambda s: s.rstrip("\n").rsplit("\n", 1)[0] + "\n")
+    with pytest.raises(TrialFileError,
+                       match=r"time grids differ: id.sto .*_MomentArm_knee_angle_r.sto has 100"):
+        load_opensim_trial(folder, names, COORDS)
+
+    folder = _copy(tmp_path / "c")
+    _edit(folder / "ik.mot", lambda s: s.replace("inDegrees=yes\n", ""))
+    with pytest.raises(TrialFileError, match=r"ik.mot: the header has no 'inDegrees'"):
+        load_opensim_trial(folder, names, COORDS)
+
+    folder = _copy(tmp_path / "d")
+    lines = (folder / "id.sto").read_text().splitlines()
+    header_end = lines.index("endheader")
+    labels = lines[header_end + 1].split("\t")
+    k = labels.index("knee_angle_r_moment")
+    row = lines[header_end + 5].split("\t")
+    row[k] = "nan"
+    lines[header_end + 5] = "\t".join(row)
+    (folder / "id.sto").write_text("\n".join(lines) + "\n")
+    with pytest.raises(TrialFileError, match=r"id.sto: column 'knee_angle_r_moment' is not "
+                                             r"finite at time 0.003"):
+        load_opensim_trial(folder, names, COORDS)
+
+    folder = _copy(tmp_path / "e")
+    next(folder.glob("*_MomentArm_ankle_angle_r.sto")).unlink()
+    with pytest.raises(TrialFileError, match="no Muscle Analysis moment-arm file for coordinate "
+                                             "'ankle_angle_r'"):
+        load_opensim_trial(folder, names, COORDS)
+
+
+def test_trial_from_kinematics_reproduces_the_simulated_torques(backward):
+    """ID torques from the splined synthetic kinematics (plant inverse dynamics) against the
+    simulation's muscle torques, which are its true joint torques."""
+    model = load_model("standing2d")
+    rebuilt = trial_from_kinematics(model, backward.time, backward.kinematics,
+                                    platform_acceleration=backward.platform["acceleration"])
+    np.testing.assert_allclose(rebuilt.mtu_length, backward.mtu_length, atol=1e-12)
+    inner = slice(2, -2)  # the spline's end conditions
+    err = np.abs(rebuilt.id_torques[inner] - backward.id_torques[inner]).max()
+    assert err < 0.01 * np.abs(backward.id_torques).max()
+
+
+# -- the collocation -----------------------------------------------------------
+
+
+def test_linear_defects_equal_direct_collocation_constraint(problem):
+    """The replaced DirectCollocationConstraint is 3/(2h) times the linear defect."""
+    from pydrake.planning import DirectCollocation
+
+    n, h = problem.N, problem.h
+    dircol = DirectCollocation(problem._system, problem._system.CreateDefaultContext(), 3, h, h)
+    binding = next(b for b in dircol.prog().GetAllConstraints()
+                   if type(b.evaluator()).__name__ == "DirectCollocationConstraint")
+    rng = np.random.default_rng(0)
+    x0, x1, u0, u1 = (rng.normal(size=n) for _ in range(4))
+    # The binding's variables are [h, x0, x1, u0, u1] (Drake's DirectCollocation).
+    assert binding.variables().size == 1 + 4 * n
+    theirs = binding.evaluator().Eval(np.r_[h, x0, x1, u0, u1])
+    ours = (x1 - x0) / h - 0.5 * (u0 + u1)
+    np.testing.assert_allclose(theirs, 1.5 * ours, rtol=1e-12, atol=1e-12)
+
+
+def test_march_solves_the_full_program(problem):
+    a = np.clip(np.full(problem.N, 0.04), 0, 0.3)
+    off = np.linspace(-0.3, 0.3, problem.N)
+    m = condensed.march(problem, a, off)
+    x = problem.full_vector(a, off, m)
+    worst = 0.0
+    for b in problem.prog.GetAllConstraints():
+        idx = [problem.prog.FindDecisionVariableIndex(v) for v in b.variables()]
+        value = b.evaluator().Eval(x[idx])
+        lo, hi = b.evaluator().lower_bound(), b.evaluator().upper_bound()
+        worst = max(worst, float(np.max(np.maximum(np.maximum(lo - value, value - hi), 0.0))))
+    assert worst < 1e-9
+    # Sensitivities against central differences.
+    e, J, _ = condensed.residuals(problem, a, off, 0.01)
+    x0 = np.r_[a, off]
+    for i in (3, 7, problem.N + 2):
+        step = np.zeros_like(x0)
+        step[i] = 1e-6
+        up = condensed.residuals(problem, (x0 + step)[:problem.N], (x0 + step)[problem.N:], 0.01)
+        dn = condensed.residuals(problem, (x0 - step)[:problem.N], (x0 - step)[problem.N:], 0.01)
+        np.testing.assert_allclose(J[:, i], (up[0] - dn[0]) / 2e-6, atol=1e-6 * np.abs(J).max())
+
+
+# -- fits ----------------------------------------------------------------------
+
+
+def test_recovery_and_consistency(backward):
+    """Manufactured trial (forward simulation at known activations, SRS on): the SRS fit with
+    w = 0 recovers the torques within 1 % RMS, and forward-simulating the muscles at the found
+    activations along the optimized MTU lengths reproduces the collocation within 1 %."""
+    outcome = run_fit(FitRequest(trial="synthetic-backward", weight=0.0))
+    s = outcome.solution
+    assert s.status == "kSolutionFound"
+    rms_id = np.sqrt(np.mean(s.id_torques ** 2))
+    assert np.sqrt(np.mean((s.torques - s.id_torques) ** 2)) < 0.01 * rms_id
+    true = np.array([backward.meta["true_activations"][m] for m in backward.muscles])
+    active = true > 0.02
+    np.testing.assert_allclose(s.activations[active], true[active], rtol=0.05)
+    assert outcome.consistency["tendon_force_relative_rms"] < 0.01
+    assert outcome.consistency["torque_relative_rms"] < 0.01
+
+
+def test_srs_fits_the_srs_trial_better_than_plain_hill():
+    srs = run_fit(FitRequest(trial="synthetic-backward", weight=0.01, check_consistency=False))
+    plain = run_fit(FitRequest(trial="synthetic-backward", weight=0.01, srs=False,
+                               check_consistency=False))
+    assert np.mean(srs.solution.rmse) < 0.2 * np.mean(plain.solution.rmse)
+
+
+def test_failed_solve_is_an_error(problem):
+    guess = np.zeros(problem.prog.num_vars())
+    with pytest.raises(FitError, match="did not converge"):
+        problem.options = FitOptions(major_iterations_limit=1)
+        try:
+            problem.certify(0.01, guess)
+        finally:
+            problem.options = FitOptions()
+
+
+def test_corner_of_an_l_curve():
+    w = np.logspace(2, -4, 13)
+    effort = 1.0 / (1.0 + w)  # rises as w falls, then saturates
+    error = 1e-3 + w ** 2 / (1.0 + w ** 2)  # falls steeply, then flattens at 1e-3
+    pick, kappa = corner(effort, error, w)
+    assert 0 < pick < 12
+    assert 1e-2 < w[pick] < 1.0
+
+
+def test_tradeoff_sweep_and_cli_files(tmp_path, capsys):
+    out = tmp_path / "fit"
+    assert main(["fit", "--trial", "synthetic-backward", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("rmse_nm", "weight", "solver", "status", "iterations", "solve_seconds",
+                "mean_activation"):
+        assert key in summary
+    assert set(summary["rmse_nm"]) == {*COORDS, "mean"}
+    assert summary["synthetic"] is True and "synthetic" in summary["trial"]
+    assert summary["status"] == "kSolutionFound"
+    rows = (out / "tradeoff.csv").read_text().splitlines()
+    assert len(rows) == 21 and rows[0].startswith("weight,effort,tracking_cost")
+    activations = (out / "activations.csv").read_text().splitlines()
+    assert activations[0] == "muscle,activation" and len(activations) == 10
+    assert (out / "torques.csv").read_text().splitlines()[0].startswith(
+        "time,hip_flexion_r_id_Nm,hip_flexion_r_sim_Nm")
+    for png in ("fit.png", "tradeoff.png"):
+        assert (out / png).stat().st_size > 10_000
+    # The perturbation can start from these activations.
+    perturb = tmp_path / "perturb"
+    assert main(["perturb", "--activations", str(out / "activations.csv"), "--duration",
+                 "0.02", "--out", str(perturb)]) == 0
+    used = json.loads((perturb / "summary.json").read_text())["baseline_activations"]
+    np.testing.assert_allclose(list(used.values()),
+                               [float(line.split(",")[1]) for line in activations[1:]])
+
+
+def test_fit_cli_errors(tmp_path, capsys):
+    assert main(["fit", "--trial", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    assert "not a folder of OpenSim trial files" in capsys.readouterr().err
+    bad = tmp_path / "a.csv"
+    bad.write_text("muscle,activation\nsoleus_r,0.1\n")
+    with pytest.raises(ValueError, match="no activation for muscle 'hamstrings_r'"):
+        read_activations(bad, load_model_description("standing2d").muscle_names)
+
+
+def test_fit_on_opensim_files(tmp_path):
+    """A folder of OpenSim outputs runs through the fit (numbers are a hanging two-legged
+    model's, so only the run itself is checked)."""
+    outcome = run_fit(FitRequest(trial=str(TRIAL_DIR), weight=1.0, window=0.03,
+                                 check_consistency=False))
+    assert outcome.trial.synthetic is False
+    assert outcome.solution.status == "kSolutionFound"
+    assert np.all(np.isfinite(outcome.solution.rmse))

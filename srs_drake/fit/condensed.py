@@ -27,7 +27,7 @@ import numpy as np
 
 from srs_drake.muscle import curves, mechanics
 
-NEWTON_TOLERANCE = 1e-12
+NEWTON_TOLERANCE = 1e-9  # normalized tendon force (2e-5 N for the strongest muscle)
 NEWTON_ITERATIONS = 30
 
 
@@ -90,9 +90,12 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
             r = mechanics.implicit_residual(Fj, dFj, lmt[j], vmt[j], a, pv)
             slope = r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h)
             step = r.residual / slope
-            if np.max(np.abs(step)) < NEWTON_TOLERANCE:
-                break  # the partials at Fj serve the sensitivities below
             Fj = Fj - step
+            if np.max(np.abs(step)) < NEWTON_TOLERANCE:
+                # Quadratic convergence leaves an error of order step**2 after this
+                # last step; the partials one step back serve the sensitivities below.
+                dFj = 2.0 * (Fj - F[j - 1]) / h - dF[j - 1]
+                break
         else:
             worst = int(np.argmax(np.abs(step)))
             raise MarchError(f"Newton's method did not converge at knot {j} for muscle "
@@ -205,7 +208,7 @@ def solve_reduced(problem, weight: float, a0: np.ndarray, offset0: np.ndarray,
     except MarchError:
         e, J, m = residuals(problem, x[:N], x[N:], weight, None, static)
     value = float(e @ e)
-    mu = 1e-6
+    mu = 1e-4
     iteration = 0
     for iteration in range(1, max_iterations + 1):
         g = J.T @ e
@@ -244,15 +247,20 @@ def solve_reduced(problem, weight: float, a0: np.ndarray, offset0: np.ndarray,
     return x[:N], x[N:], m, iteration
 
 
-class _View:
-    def __init__(self, base, **fields):
-        self._base = base
-        self.__dict__.update(fields)
+class _Params:
+    """The parameters of ``p`` as plain attributes (the hot loop reads them often),
+    with this march's SRS reference and onset activation."""
 
-    def __getattr__(self, name):
-        return getattr(self._base, name)
+    def __init__(self, p, lref, onset):
+        from srs_drake.muscle.parameters import FIELD_NAMES
+
+        for name in FIELD_NAMES:
+            setattr(self, name, getattr(p, name))
+        self.srs_smoothing_width = p.srs_smoothing_width
+        self.srs_reference_fiber_length = lref
+        self.onset_activation = onset
 
 
 def _with(p, lref, onset):
-    return _View(p, srs_reference_fiber_length=lref, onset_activation=onset)
+    return _Params(p, lref, onset)
 

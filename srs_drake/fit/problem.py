@@ -370,7 +370,7 @@ class ActivationProblem:
         return x
 
     def solve(self, weight: float, start: tuple[np.ndarray, np.ndarray] | None = None,
-              certify: bool = True) -> FitSolution:
+              certify: bool = True, tolerance: float = 1e-5) -> FitSolution:
         """Solve for one effort weight (SPEC units); ``start``: (activations, offsets in
         mm) of a neighbouring solution, else the static activations at t0.
 
@@ -379,7 +379,8 @@ class ActivationProblem:
         the NLP solver then certifies (and polishes) at its tolerances. With
         ``certify=False`` that last step is skipped (the point satisfies every
         constraint to Newton's tolerance by construction; a trade-off sweep certifies
-        the solution it picks).
+        the solution it picks). ``tolerance``: the Gauss-Newton stop, on the relative
+        decrease of the objective its model predicts.
         """
         from srs_drake.fit.condensed import MarchError, solve_reduced
 
@@ -390,7 +391,8 @@ class ActivationProblem:
         else:
             a0, off0 = start
         try:
-            a, off, march, gn_iterations = solve_reduced(self, weight, a0, off0)
+            a, off, march, gn_iterations = solve_reduced(self, weight, a0, off0,
+                                                         tolerance=tolerance)
         except MarchError as err:
             raise FitError(f"trial {self.trial.label}, weight {weight:g}: {err}") from None
         if not certify:

@@ -4,8 +4,9 @@ The activation problem is solved for log-spaced weights ``w`` (SPEC units,
 N^2 m^2 s), from the largest down, each solve warm-started by extrapolating
 the two previous solutions' activations and offsets along log w (a secant
 predictor). Each point is a reduced-space Gauss-Newton solution (every
-constraint met to Newton's tolerance); the picked point is then certified by
-SNOPT on the full DirectCollocation program. The curve of tracking error (mean RMSE
+constraint met to Newton's tolerance, the objective converged to a relative
+1e-4); the picked point is then certified by SNOPT on the full
+DirectCollocation program. The curve of tracking error (mean RMSE
 over the coordinates, N m) against effort (sum of squared activations) is an
 L-shaped curve; the chosen solution is its point of highest curvature (SPEC 5):
 beyond it, less effort costs a large rise in tracking error. Curvature is
@@ -25,6 +26,8 @@ import dataclasses
 import numpy as np
 
 from srs_drake.fit.problem import ActivationProblem, FitSolution
+
+SWEEP_TOLERANCE = 1e-4  # Gauss-Newton stop for the sweep points; SNOPT certifies the pick
 
 
 @dataclasses.dataclass
@@ -107,7 +110,7 @@ def sweep(problem: ActivationProblem, weights: np.ndarray | None = None,
             prev, prev2 = solutions[-1], solutions[-2]
             warm = (prev.activations + ratio * (prev.activations - prev2.activations),
                     prev.mtu_offset_mm + ratio * (prev.mtu_offset_mm - prev2.mtu_offset_mm))
-        sol = problem.solve(float(w), start=warm, certify=False)
+        sol = problem.solve(float(w), start=warm, certify=False, tolerance=SWEEP_TOLERANCE)
         solutions.append(sol)
         warm = (sol.activations, sol.mtu_offset_mm)
     effort = np.array([s.effort for s in solutions])

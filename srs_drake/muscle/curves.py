@@ -66,11 +66,15 @@ PUBLISHED_FV_D1 = -0.318
 PUBLISHED_FV_D4 = 0.886
 
 
+_B_COLUMNS = {ndim: tuple(ACTIVE_FL_B[:, j].reshape((3,) + (1,) * ndim) for j in range(4))
+              for ndim in range(3)}
+
+
 def _gaussian_terms(lM_norm):
     """Per-term values ``g_i`` and ``u_i = (l - b2) / (b3 + b4 l)``, shape (3, ...)."""
     lM_norm = np.asarray(lM_norm)
-    shape = (3,) + (1,) * lM_norm.ndim
-    b1, b2, b3, b4 = (ACTIVE_FL_B[:, j].reshape(shape) for j in range(4))
+    b1, b2, b3, b4 = _B_COLUMNS.get(lM_norm.ndim) or tuple(
+        ACTIVE_FL_B[:, j].reshape((3,) + (1,) * lM_norm.ndim) for j in range(4))
     width = b3 + b4 * lM_norm
     u = (lM_norm - b2) / width
     return b1 * np.exp(-0.5 * u * u), u, width, b4

@@ -321,25 +321,31 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
     lM0, lTs, kT = p.optimal_fiber_length, p.tendon_slack_length, p.tendon_stiffness
     vmax_l = p.max_contraction_velocity * lM0
 
-    q_raw = F + curves.TENDON_C3
-    q_live = q_raw > TENDON_FORCE_OFFSET_FLOOR
-    q = np.where(q_live, q_raw, TENDON_FORCE_OFFSET_FLOOR)
+    # The guards of the module doc cost array operations; skip them when inactive.
+    q = F + curves.TENDON_C3
+    q_live = True
+    if q.min() <= TENDON_FORCE_OFFSET_FLOOR:
+        q_live = q > TENDON_FORCE_OFFSET_FLOOR
+        q = np.where(q_live, q, TENDON_FORCE_OFFSET_FLOOR)
     lT = lTs * (curves.TENDON_C2 + np.log(q / curves.TENDON_C1) / kT)
-    dlT_dF = np.where(q_live, lTs / (kT * q), 0.0)
+    dvT_drate = lTs / (kT * q)  # also dlT/dF
+    dlT_dF = dvT_drate if q_live is True else np.where(q_live, dvT_drate, 0.0)
     h = fiber_thickness(p)
-    along_raw = lMT - lT
+    along = lMT - lT
     along_floor = FIBER_PROJECTION_FLOOR * lM0
-    live = along_raw > along_floor
-    along = np.where(live, along_raw, along_floor)
-    lM = np.sqrt(along * along + h * h)
+    live = True
+    if np.any(along <= along_floor):
+        live = along > along_floor
+        along = np.where(live, along, along_floor)
+    h2 = h * h
+    lM = np.sqrt(along * along + h2)
     cos_a = along / lM
-    dw_dF = np.where(live, -dlT_dF, 0.0)
-    dcos_dw = h * h / lM ** 3
+    dw_dF = -dlT_dF if live is True else np.where(live, -dlT_dF, 0.0)
+    dcos_dw = h2 / (lM * lM * lM)
 
     # Tendon and fiber velocities.
-    dvT_drate = lTs / (kT * q)
     vT = dF * dvT_drate
-    dvT_dF = np.where(q_live, -vT / q, 0.0)
+    dvT_dF = -vT / q if q_live is True else np.where(q_live, -vT / q, 0.0)
     rel = vMT - vT
     vM = rel * cos_a
     fl, dfl = curves.active_force_length_and_derivative(lM / lM0)
@@ -354,8 +360,12 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
     k_srs = p.srs_gamma * p.onset_activation
     fsrs = k_srs * fl * s
     dfsrs = k_srs * (dfl * s + fl * ds)
-    a_live = a >= p.min_activation  # right-hand slope at a_min (the feasible side)
-    a_ce = np.where(a_live, a, p.min_activation)
+    a_min = p.min_activation
+    if np.all(a >= a_min):
+        a_live, a_ce = True, a  # right-hand slope at a_min (the feasible side)
+    else:
+        a_live = a >= a_min
+        a_ce = np.where(a_live, a, a_min)
     act = a_ce * fl
     fiber = act * fv + fpe + fsrs
     r = fiber * cos_a - F
@@ -373,9 +383,9 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
     d_rate = -dfiber_dvM * dvT_drate * cos_a * cos_a
     if slope_only:
         return ImplicitResidual(r, d_F, d_rate, None, None, None, None, None, lM, vM)
-    d_l = total(live.astype(float), 0.0, 0.0)
+    d_l = total(1.0 if live is True else live.astype(float), 0.0, 0.0)
     d_v = dfiber_dvM * cos_a * cos_a
-    d_a = np.where(a_live, fl * fv, 0.0) * cos_a
+    d_a = (fl * fv if a_live is True else np.where(a_live, fl * fv, 0.0)) * cos_a
     d_ref = -k_srs * fl * ds * cos_a
     d_onset = p.srs_gamma * fl * s * cos_a
     return ImplicitResidual(r, d_F, d_rate, d_l, d_v, d_a, d_ref, d_onset, lM, vM)

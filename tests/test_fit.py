@@ -160,6 +160,24 @@ def test_march_solves_the_full_program(problem):
         np.testing.assert_allclose(J[:, i], (up[0] - dn[0]) / 2e-6, atol=1e-6 * np.abs(J).max())
 
 
+def test_all_knots_newton_equals_the_knot_by_knot_march(problem, monkeypatch):
+    """From a neighbouring march, all knots are solved together (condensed module doc); the
+    forces and sensitivities are those of the knot-by-knot march from scratch."""
+    a = np.full(problem.N, 0.04)
+    off = np.linspace(-0.3, 0.3, problem.N)
+    near = condensed.march(problem, a * 1.3, off + 0.2)
+    outcomes = []
+    newton = condensed._newton_all_knots
+    monkeypatch.setattr(condensed, "_newton_all_knots",
+                        lambda *args: outcomes.append(newton(*args)) or outcomes[-1])
+    together = condensed.march(problem, a, off, previous=near)
+    assert len(outcomes) == 1 and outcomes[0] is not None  # no fallback to knot by knot
+    alone = condensed.march(problem, a, off)
+    np.testing.assert_allclose(together.F, alone.F, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(together.dF, alone.dF, rtol=0, atol=1e-9 / problem.h)
+    np.testing.assert_allclose(together.S, alone.S, rtol=1e-6, atol=1e-9 * np.abs(alone.S).max())
+
+
 # -- fits ----------------------------------------------------------------------
 
 

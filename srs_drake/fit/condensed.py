@@ -10,13 +10,20 @@ muscle on its own:
 - from knot j-1 to j the trapezoidal collocation (DirectCollocation's defect
   for these linear dynamics) gives ``dF~T_j = 2 (F~T_j - F~T_j-1)/h - dF~T_j-1``,
   and the force balance ``implicit_residual(F~T_j, dF~T_j, ...) = 0`` is solved for
-  ``F~T_j`` by Newton's method (vectorized over muscles).
+  ``F~T_j`` by Newton's method (vectorized over muscles). Given a march at nearby
+  activations and offsets, all knots are solved at once instead: its
+  sensitivities predict every ``F~T_j`` and one Newton iteration evaluates every
+  knot's residual in a single vectorized call (the Jacobian is lower triangular
+  in the knots, so the step is a forward substitution); the knot-by-knot march
+  takes over if that does not converge.
 
 Forward sensitivities of every ``F~T_j`` with respect to each muscle's own
 activation and offset follow by the implicit-function theorem at each knot,
 so the reduced objective (torque tracking plus effort, a function of 2N
-variables) has an exact gradient. ``ActivationProblem.solve`` minimizes it
-with SNOPT and hands the result to the full DirectCollocation program.
+variables) is a least-squares problem with an exact Jacobian.
+``solve_reduced`` minimizes it by bound-constrained Levenberg-Marquardt, and
+``ActivationProblem.solve`` hands the result to the full DirectCollocation
+program.
 """
 
 from __future__ import annotations
@@ -80,11 +87,18 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     L = np.stack([dlM_dF * S[0, :, 0], dlM_dF * S[0, :, 1] + MM * dlM_dl], axis=1)
     F[0], dF[0] = F0, dF0
 
-    if previous is not None:
+    if previous is not None and M > 1:
         shift = np.stack([a - previous.a, offset_mm - previous.offset_mm], axis=1)
-        predicted = previous.F + np.einsum("jnt,nt->jn", previous.S, shift)
+        predicted = previous.F[:M] + np.einsum("jnt,nt->jn", previous.S[:M], shift)
+        predicted[0] = F0
+        solved = _newton_all_knots(predicted, dF0, lmt, vmt, a, pv, h)
+        if solved is not None:
+            F, dF, r = solved
+            _sensitivities(S, D, L, h, MM, lambda j: _row(r, j - 1))
+            return March(F, dF, lref, S, a.copy(), offset_mm.copy())
+    partials = [None] * M
     for j in range(1, M):
-        Fj = predicted[j] if previous is not None else F[j - 1] + h * dF[j - 1]
+        Fj = F[j - 1] + h * dF[j - 1] if previous is None else predicted[j]
         for _ in range(NEWTON_ITERATIONS):
             dFj = 2.0 * (Fj - F[j - 1]) / h - dF[j - 1]
             r = mechanics.implicit_residual(Fj, dFj, lmt[j], vmt[j], a, pv)
@@ -100,12 +114,67 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
             worst = int(np.argmax(np.abs(step)))
             raise MarchError(f"Newton's method did not converge at knot {j} for muscle "
                              f"{problem.trial.muscles[worst]}")
+        partials[j] = r
+        F[j], dF[j] = Fj, dFj
+    _sensitivities(S, D, L, h, MM, lambda j: partials[j])
+    return March(F, dF, lref, S, a.copy(), offset_mm.copy())
+
+
+def _row(r: mechanics.ImplicitResidual, j: int) -> mechanics.ImplicitResidual:
+    """Row ``j`` of residual partials evaluated at many knots at once."""
+    return mechanics.ImplicitResidual(*(None if f is None else f[j] for f in r))
+
+
+def _sensitivities(S, D, L, h, MM, partials_at) -> None:
+    """Fill ``S[j]`` (and ``D[j]``, d dF~T_j) for j >= 1 by the implicit-function
+    theorem on knot j's force balance, given ``S[0]``, ``D[0]`` and ``L`` (the
+    reference fiber length's sensitivity)."""
+    for j in range(1, S.shape[0]):
+        r = partials_at(j)
+        slope = r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h)
         history = r.d_tendon_force_rate[:, None] * (-2.0 * S[j - 1] / h - D[j - 1])
         direct = np.stack([r.d_activation + r.d_onset_activation, MM * r.d_mtu_length], axis=1)
         S[j] = -(history + direct + r.d_reference[:, None] * L) / slope[:, None]
         D[j] = 2.0 * (S[j] - S[j - 1]) / h - D[j - 1]
-        F[j], dF[j] = Fj, dFj
-    return March(F, dF, lref, S, a.copy(), offset_mm.copy())
+
+
+def _rates(F: np.ndarray, dF0: np.ndarray, h: float) -> np.ndarray:
+    """Tendon-force rates from the trapezoidal defects, all knots at once:
+    ``dF_j = 2 (F_j - F_j-1)/h - dF_j-1``, summed in closed form as
+    ``dF_j = (-1)^j (dF_0 + (2/h) sum_k<=j (-1)^k (F_k - F_k-1))``."""
+    sign = np.where(np.arange(F.shape[0]) % 2 == 0, 1.0, -1.0)[:, None]
+    increments = np.zeros_like(F)
+    increments[1:] = sign[1:] * (F[1:] - F[:-1])
+    return sign * (dF0[None, :] + (2.0 / h) * np.cumsum(increments, axis=0))
+
+
+def _newton_all_knots(F, dF0, lmt, vmt, a, pv, h, iterations: int = 8):
+    """Newton's method on the force balances of knots 1..M-1 together, from a good
+    guess ``F`` (row 0 fixed). The residuals are evaluated for all knots in one
+    vectorized call; the Jacobian is lower triangular in the knots (each force rate
+    depends on the forces before it), so the step follows by forward substitution.
+    Returns ``(F, dF, partials at knots 1..)`` or None when it does not converge
+    (the knot-by-knot march then takes over)."""
+    F = F.copy()
+    for _ in range(iterations):
+        dF = _rates(F, dF0, h)
+        r = mechanics.implicit_residual(F[1:], dF[1:], lmt[1:], vmt[1:], a, pv)
+        if not np.all(np.isfinite(r.residual)):
+            return None
+        # Linearized: d_F dF_j + d_rate d(dF_j) = -r_j with
+        # d(dF_j) = 2 (dF_j - dF_j-1)/h - d(dF_j-1).
+        step = np.zeros_like(F)
+        rate_step = np.zeros(F.shape[1])
+        diagonal = r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h)
+        for j in range(1, F.shape[0]):
+            carry = 2.0 * step[j - 1] / h + rate_step
+            step[j] = (-r.residual[j - 1] + r.d_tendon_force_rate[j - 1] * carry) / \
+                diagonal[j - 1]
+            rate_step = 2.0 * step[j] / h - carry
+        F += step
+        if np.max(np.abs(step)) < NEWTON_TOLERANCE:
+            return F, _rates(F, dF0, h), r
+    return None
 
 
 def _static_start(lmt0, a, p, guess):

@@ -77,9 +77,10 @@ def _stretch_section(opts: StudyOptions) -> tuple[list[str], dict]:
                 f"only the {', '.join(f'{c:g}' for c in crossed)} lM0/s ramp reaches"
             )
             shares = [r["tendon_share_of_stretch"] for r in srs_rows]
+            low, high = f"{min(shares):.0%}", f"{max(shares):.0%}"
+            share = low if low == high else f"{low}–{high}"
             lines += ["", f"With SRS, {verdict} the critical stretch δ = {delta:.2e} within the "
-                      f"ramp; the tendon takes {min(shares):.0%}–{max(shares):.0%} of the "
-                      "imposed stretch.", ""]
+                      f"ramp; the tendon takes {share} of the imposed stretch.", ""]
         lines += [f"Files: `{stem}.csv`, `{stem}.json` (protocol, parameters, versions), "
                   f"`{stem}.png`. Wall time {wall:.2f} s.", ""]
     return lines, numbers

@@ -144,8 +144,17 @@ def _run_fit(args) -> int:
                                                         file=sys.stderr, flush=True))
     paths = write_fit_outputs(outcome, args.out)
     s = outcome.solution
-    print(f"trial {outcome.trial.label}: weight {s.weight:.4g}, {s.solver} {s.status}, "
-          f"{s.solve_seconds:.3f} s")
+    t = outcome.tradeoff
+    if t is not None:
+        print(f"trade-off: {len(t.solutions)} weights in {t.sweep_seconds:.3f} s, "
+              f"{len(t.failed)} did not converge"
+              + (" (" + ", ".join(f"w = {f.weight:.3g}: {f.status}" for f in t.failed) + ")"
+                 if t.failed else "") + f"; pick certified in {t.pick_seconds:.3f} s")
+    snopt_words = (f"SNOPT exit {s.snopt.exit_code} ({s.snopt.exit_message}), "
+                   f"{s.snopt.major_iterations} major iterations" if s.snopt else "uncertified")
+    print(f"trial {outcome.trial.label}: weight {s.weight:.4g}, {s.status}: reduced space "
+          f"{s.reduced_status} in {s.reduced_iterations} iterations, {snopt_words}; "
+          f"{s.solve_seconds:.3f} s for this point")
     print("torque RMSE [N m]: " + ", ".join(
         f"{c} {v:.4f}" for c, v in zip(outcome.trial.coordinates, s.rmse))
           + f", mean {float(np.mean(s.rmse)):.4f}")

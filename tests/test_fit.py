@@ -1,5 +1,6 @@
 """The activation problem: trials and OpenSim loaders, the collocation, fits, trade-off."""
 
+import dataclasses
 import json
 import shutil
 
@@ -182,12 +183,13 @@ def test_all_knots_newton_equals_the_knot_by_knot_march(problem, monkeypatch):
 
 
 def test_recovery_and_consistency(backward):
-    """Manufactured trial (forward simulation at known activations, SRS on): the SRS fit with
+    """Consistency check, not an independent reference (the trial is made by the package's
+    own model): manufactured trial (forward simulation at known activations, SRS on): the SRS fit with
     w = 0 recovers the torques within 1 % RMS, and forward-simulating the muscles at the found
     activations along the optimized MTU lengths reproduces the collocation within 1 %."""
     outcome = run_fit(FitRequest(trial="synthetic-backward", weight=0.0))
     s = outcome.solution
-    assert s.status == "kSolutionFound"
+    assert s.status == "converged" and s.snopt.success
     rms_id = np.sqrt(np.mean(s.id_torques ** 2))
     assert np.sqrt(np.mean((s.torques - s.id_torques) ** 2)) < 0.01 * rms_id
     true = np.array([backward.meta["true_activations"][m] for m in backward.muscles])
@@ -205,13 +207,57 @@ def test_srs_fits_the_srs_trial_better_than_plain_hill():
 
 
 def test_failed_solve_is_an_error(problem):
-    guess = np.zeros(problem.prog.num_vars())
-    with pytest.raises(FitError, match="did not converge"):
-        problem.options = FitOptions(major_iterations_limit=1)
-        try:
-            problem.certify(0.01, guess)
-        finally:
-            problem.options = FitOptions()
+    """A certification SNOPT does not finish is an error; so is an uncertified solve
+    whose reduced-space solver stops at its iteration limit."""
+    start = problem.solve(0.01, certify=False)
+    # A point far from the solution, which one major iteration cannot certify.
+    bad = dataclasses.replace(start, activations=np.full(problem.N, 0.2),
+                              mtu_offset_mm=np.full(problem.N, 0.4))
+    problem.options = FitOptions(major_iterations_limit=1)
+    try:
+        with pytest.raises(FitError, match="SNOPT did not converge .* exit code"):
+            problem.certify(bad)
+    finally:
+        problem.options = FitOptions()
+    stopped = problem.solve(0.01, certify=False, max_iterations=1,
+                            start=(np.full(problem.N, 0.2), np.zeros(problem.N)))
+    assert stopped.status == "iteration_limit" and not stopped.converged
+    with pytest.raises(FitError, match="stopped without converging .*iteration_limit"):
+        problem.solve(0.01, max_iterations=1, start=(np.full(problem.N, 0.2),
+                                                      np.zeros(problem.N)))
+
+
+def test_tradeoff_reports_a_failed_point(tmp_path, monkeypatch):
+    """A sweep point that does not converge is kept with its status, counted, left out of
+    the pick, and written to tradeoff.csv and summary.json (forced failure)."""
+    from srs_drake.fit import run as fit_run
+    from srs_drake.fit.problem import ActivationProblem
+
+    original = ActivationProblem.solve
+    calls = {"n": 0}
+
+    def solve_with_one_failure(self, weight, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 4:  # the fourth weight: one iteration only, from far away
+            kwargs.update(max_iterations=1, start=(np.full(self.N, 0.25),
+                                                   np.zeros(self.N)), previous=None)
+        return original(self, weight, **kwargs)
+
+    monkeypatch.setattr(ActivationProblem, "solve", solve_with_one_failure)
+    outcome = fit_run.run_fit(FitRequest(trial="synthetic-backward", check_consistency=False))
+    t = outcome.tradeoff
+    assert len(t.failed) == 1 and t.failed[0].status == "iteration_limit"
+    assert t.solutions[3].status == "iteration_limit" and t.pick != 3
+    assert np.isnan(t.curvature[3]) and t.chosen.converged
+    assert t.chosen.snopt is not None and t.chosen.snopt.major_iterations >= 0
+    paths = fit_run.write_fit_outputs(outcome, tmp_path)
+    rows = paths["tradeoff_csv"].read_text().splitlines()
+    header = rows[0].split(",")
+    status = [r.split(",")[header.index("status")] for r in rows[1:]]
+    assert status.count("iteration_limit") == 1 and status.count("converged") == 19
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["tradeoff"]["converged"] == 19
+    assert summary["tradeoff"]["failed"][0]["status"] == "iteration_limit"
 
 
 def test_corner_of_an_l_curve():
@@ -227,14 +273,29 @@ def test_tradeoff_sweep_and_cli_files(tmp_path, capsys):
     out = tmp_path / "fit"
     assert main(["fit", "--trial", "synthetic-backward", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("rmse_nm", "weight", "solver", "status", "iterations", "solve_seconds",
-                "mean_activation"):
+    for key in ("rmse_nm", "weight", "solver", "status", "mean_activation", "curve_set",
+                "min_tendon_force_N", "tradeoff"):
         assert key in summary
     assert set(summary["rmse_nm"]) == {*COORDS, "mean"}
     assert summary["synthetic"] is True and "synthetic" in summary["trial"]
-    assert summary["status"] == "kSolutionFound"
+    assert summary["status"] == "converged" and summary["curve_set"] == "degroote2016"
+    # Each solver under its own name: the reduced-space iterations and SNOPT's own
+    # exit code and iteration counts (read from its print file).
+    solver = summary["solver"]
+    assert solver["reduced_space"]["status"] == "converged"
+    assert solver["reduced_space"]["iterations"] >= 1
+    assert solver["snopt"]["exit_code"] == 1 and solver["snopt"]["success"] is True
+    assert isinstance(solver["snopt"]["major_iterations"], int)
+    assert isinstance(solver["snopt"]["minor_iterations"], int)
+    assert solver["solve_seconds"] == pytest.approx(solver["reduced_space"]["seconds"]
+                                                    + solver["snopt"]["seconds"])
+    # The sweep's time and the pick's certification are reported apart.
+    assert summary["tradeoff"]["sweep_seconds"] > summary["tradeoff"]["pick_certification_seconds"]
+    assert summary["tradeoff"]["points"] == 20
+    assert min(summary["min_tendon_force_N"].values()) >= 0.0
     rows = (out / "tradeoff.csv").read_text().splitlines()
     assert len(rows) == 21 and rows[0].startswith("weight,effort,tracking_cost")
+    assert "status" in rows[0].split(",")
     activations = (out / "activations.csv").read_text().splitlines()
     assert activations[0] == "muscle,activation" and len(activations) == 10
     assert (out / "torques.csv").read_text().splitlines()[0].startswith(
@@ -265,5 +326,6 @@ def test_fit_on_opensim_files(tmp_path):
     outcome = run_fit(FitRequest(trial=str(TRIAL_DIR), weight=1.0, window=0.03,
                                  check_consistency=False))
     assert outcome.trial.synthetic is False
-    assert outcome.solution.status == "kSolutionFound"
+    assert outcome.solution.status == "converged"
+    assert outcome.solution.snopt.success
     assert np.all(np.isfinite(outcome.solution.rmse))

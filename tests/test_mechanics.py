@@ -15,8 +15,7 @@ def perturbed_state(p, rng, stretch_inside=True):
     a = rng.uniform(0.05, 0.6, n)
     eq = equilibrium_state(lMT, a, p)
     F = eq.normalized_tendon_force * rng.uniform(0.9, 1.1, n)
-    lT = mechanics.tendon_length_from_force(F, p)
-    lM, _, _ = mechanics.fiber_geometry(lMT, lT, p)
+    lM = mechanics.geometry(F, lMT, p).fiber_length
     offset = 0.4 if stretch_inside else 2.0  # in units of delta
     lref = lM - offset * p.srs_delta * p.optimal_fiber_length
     p = p.replace(srs_reference_fiber_length=lref, onset_activation=a)
@@ -27,7 +26,7 @@ def perturbed_state(p, rng, stretch_inside=True):
 def test_force_balance_and_velocity_identities(nine):
     rng = np.random.default_rng(1)
     p, F, lMT, vMT, a = perturbed_state(nine, rng)
-    s = mechanics.solve(F, lMT, vMT, a, p)
+    s = mechanics.explicit_dynamics(F, lMT, vMT, a, p)
     along = (s.contractile_activation * s.active_force_length * s.force_velocity
              + s.passive_force + s.srs_force) * s.cos_pennation
     np.testing.assert_allclose(along, F, rtol=1e-12)
@@ -51,8 +50,8 @@ def test_force_balance_and_velocity_identities(nine):
 def test_analytic_partials_match_central_differences(nine, width, inside):
     rng = np.random.default_rng(2)
     p, F, lMT, vMT, a = perturbed_state(nine.replace(srs_smoothing_width=width), rng, inside)
-    sol, d = mechanics.solve_with_partials(F, lMT, vMT, a, p)
-    plain = mechanics.solve(F, lMT, vMT, a, p)
+    sol, d = mechanics.explicit_dynamics(F, lMT, vMT, a, p, partials=True)
+    plain = mechanics.explicit_dynamics(F, lMT, vMT, a, p)
     np.testing.assert_allclose(sol.normalized_tendon_force_derivative,
                                plain.normalized_tendon_force_derivative, rtol=1e-14)
     args = [F, lMT, vMT, a]
@@ -62,8 +61,8 @@ def test_analytic_partials_match_central_differences(nine, width, inside):
         dn = [x.copy() for x in args]
         up[k] = up[k] + h
         dn[k] = dn[k] - h
-        fd = (mechanics.solve(*up, p).normalized_tendon_force_derivative
-              - mechanics.solve(*dn, p).normalized_tendon_force_derivative) / (2 * h)
+        fd = (mechanics.explicit_dynamics(*up, p).normalized_tendon_force_derivative
+              - mechanics.explicit_dynamics(*dn, p).normalized_tendon_force_derivative) / (2 * h)
         scale = np.maximum(np.abs(fd), 1e-6 * np.abs(d.d_tendon_force))
         assert np.max(np.abs(diag - fd) / scale) < 1e-5, f"argument {k}"
 
@@ -77,7 +76,7 @@ def test_static_equilibrium_has_zero_derivative(nine):
                 eq = equilibrium_state(lMT, np.full(p.size, a), p)
                 pe = p.replace(srs_reference_fiber_length=eq.fiber_length,
                                onset_activation=eq.activation)
-                s = mechanics.solve(eq.normalized_tendon_force, lMT, np.zeros(p.size),
+                s = mechanics.explicit_dynamics(eq.normalized_tendon_force, lMT, np.zeros(p.size),
                                     eq.activation, pe)
                 assert np.max(np.abs(s.normalized_tendon_force_derivative)) < 1e-9
                 np.testing.assert_allclose(s.fiber_velocity, 0.0, atol=1e-12)
@@ -97,7 +96,7 @@ def test_well_defined_as_activation_goes_to_zero(nine):
     p = p.replace(onset_activation=0.0)
     rates = {}
     for a in (0.0, 1e-12, 0.5 * p.min_activation[0], p.min_activation[0]):
-        s = mechanics.solve(F, lMT, vMT, np.full(p.size, a), p)
+        s = mechanics.explicit_dynamics(F, lMT, vMT, np.full(p.size, a), p)
         assert np.all(np.isfinite(s.normalized_tendon_force_derivative))
         rates[a] = s.normalized_tendon_force_derivative
         np.testing.assert_array_equal(s.contractile_activation, p.min_activation)
@@ -106,7 +105,7 @@ def test_well_defined_as_activation_goes_to_zero(nine):
     for r in rates.values():
         np.testing.assert_array_equal(r, first)
     # And continuous just above a_min.
-    above = mechanics.solve(F, lMT, vMT, np.full(p.size, p.min_activation[0] * (1 + 1e-9)), p)
+    above = mechanics.explicit_dynamics(F, lMT, vMT, np.full(p.size, p.min_activation[0] * (1 + 1e-9)), p)
     np.testing.assert_allclose(above.normalized_tendon_force_derivative, first, rtol=1e-6)
 
 
@@ -114,5 +113,5 @@ def test_guards_keep_derivatives_finite(nine):
     n = nine.size
     lMT = nominal_mtu_length(nine)
     for F in (-0.26, -0.25, 4.0):  # below the log's domain; a very stretched tendon
-        s = mechanics.solve(np.full(n, F), lMT, np.zeros(n), np.full(n, 0.1), nine)
+        s = mechanics.explicit_dynamics(np.full(n, F), lMT, np.zeros(n), np.full(n, 0.1), nine)
         assert np.all(np.isfinite(s.normalized_tendon_force_derivative))

@@ -75,9 +75,11 @@ def test_tendon_curve_difference_is_documented(ref):
 
 
 def test_passive_curve_difference_is_documented(ref):
-    """OpenSim shifts the passive curve to be zero at lM~ = 0.2 instead of 1:
-    ``(exp(kPE (l - 1)/e0) - exp(kPE (0.2 - 1)/e0)) / (exp(kPE) - exp(kPE (0.2 - 1)/e0))``.
-    The published curve here is zero at ``l = 1`` and -0.0187 at ``l = 0.2``.
+    """OpenSim's passive curve is zero at lM~ = 0.2, as the default set here (SPEC 2.1),
+    but divides by ``exp(kPE) - p0`` instead of ``exp(kPE) - 1``:
+    ``(exp(kPE (l - 1)/e0) - p0) / (exp(kPE) - p0)``, ``p0 = exp(kPE (0.2 - 1)/e0)``. The
+    difference is a factor ``(e^4 - p0)/(e^4 - 1) = 1.0186``; the printed set's curve is
+    zero at ``l = 1`` and -0.0187 at ``l = 0.2``. The ``opensim4.6`` set is OpenSim's curve.
     """
     r = ref["passive_force_length"]
     x = np.array(r["normalized_fiber_length"])
@@ -86,9 +88,21 @@ def test_passive_curve_difference_is_documented(ref):
     offset = math.exp(kPE * (0.2 - 1.0) / e0)
     np.testing.assert_allclose((np.exp(kPE * (x - 1) / e0) - offset) / (math.exp(kPE) - offset),
                                theirs, atol=1e-12)
+    np.testing.assert_allclose(curves.passive_force_length(x, curves.CURVE_SETS["opensim4.6"]),
+                               theirs, atol=1e-12)
     diff = curves.passive_force_length(x) - theirs
-    print(f"passive curve, ours - OpenSim over lM~ in [0.2, 1.8]: "
-          f"min {diff.min():+.4f}, max {diff.max():+.4f}")
-    at_one = np.isclose(x, 1.0)
-    assert diff[at_one][0] == pytest.approx(-0.0182, abs=5e-4)
-    assert np.max(np.abs(diff[x <= 1.5])) < 0.02
+    print(f"passive curve, default set - OpenSim over lM~ in [0.2, 1.8]: "
+          f"min {diff.min():+.2e}, max {diff.max():+.2e}")
+    ratio = (math.exp(kPE) - offset) / (math.exp(kPE) - 1.0)
+    np.testing.assert_allclose(curves.passive_force_length(x), ratio * theirs, atol=1e-12)
+    assert np.max(np.abs(diff[x <= 1.5])) < 0.01
+    printed = curves.passive_force_length(x, curves.CURVE_SETS["degroote2016_printed"]) - theirs
+    assert printed[np.isclose(x, 1.0)][0] == pytest.approx(-0.0186, abs=5e-4)
+
+
+def test_opensim_tendon_set_matches_opensim(ref):
+    r = ref["tendon_force_length"]
+    kT_os = math.log(6.0) / ref["properties"]["tendon_strain_at_one_norm_force"]
+    ours = curves.tendon_force_length(np.array(r["normalized_tendon_length"]), kT_os,
+                                      curves.CURVE_SETS["opensim4.6"])
+    np.testing.assert_allclose(ours, np.array(r["value"]), atol=1e-12)

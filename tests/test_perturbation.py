@@ -110,7 +110,7 @@ def test_baseline_activations_balance_gravity_with_least_effort():
             trial[free] += step * null[:, k]
             assert np.sum(trial ** 2) >= base.effort - 1e-12
     # A posture the muscles cannot hold within a tiny bound fails clearly.
-    with pytest.raises(ValueError, match="posture cannot be held .* activations in \\[0, 0.02\\]"):
+    with pytest.raises(ValueError, match="posture cannot be held .* activations in \\[0.01, 0.02\\]"):
         solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols], coords, upper=0.02)
 
 
@@ -143,7 +143,7 @@ def test_cli_perturb_writes_files(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     for key in ("angle_change_deg", "cop_anterior_m", "srs_share_of_force",
                 "srs_share_of_force_change", "ankle_stiffness_mgh", "integrator",
-                "wall_seconds"):
+                "integration_seconds", "total_seconds"):
         assert key in summary
     assert set(summary["angle_change_deg"]) == {"ankle", "knee", "hip"}
     assert set(summary["angle_change_deg"]["ankle"]) == {"0.05"}

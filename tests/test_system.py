@@ -238,3 +238,16 @@ def test_equilibrate_with_explicit_values(nine):
                                eq.normalized_tendon_force)
     np.testing.assert_allclose(system.get_parameters(context).srs_reference_fiber_length,
                                eq.fiber_length)
+
+
+def test_state_outputs_have_no_direct_feedthrough(nine):
+    """tendon_force, normalized_tendon_force, tendon_length depend on the state only, so a
+    Diagram may feed them back to the MTU length without an algebraic loop (Drake's
+    feedthrough analysis, here on the symbolic instance)."""
+    system = MuscleTendonUnits(nine)
+    for out in ("tendon_force", "normalized_tendon_force", "tendon_length"):
+        k = system.GetOutputPort(out).get_index()
+        for name in ("activation", "mtu_length", "mtu_velocity"):
+            assert not system.HasDirectFeedthrough(system.GetInputPort(name).get_index(), k)
+    k = system.GetOutputPort("fiber_velocity").get_index()
+    assert system.HasDirectFeedthrough(system.GetInputPort("mtu_velocity").get_index(), k)

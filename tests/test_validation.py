@@ -84,7 +84,9 @@ def test_bad_inputs_at_evaluation(system_and_context, port, index, value, messag
     with pytest.raises(ValueError, match=message):
         system.EvalTimeDerivatives(context)
     with pytest.raises(ValueError, match=message):
-        system.GetOutputPort("tendon_force").Eval(context)
+        system.GetOutputPort("fiber_length").Eval(context)
+    # The tendon force is the state's (no direct feedthrough): the bad input does not reach it.
+    system.GetOutputPort("tendon_force").Eval(context)
     # The AutoDiffXd path checks the same things.
     ad = system.ToAutoDiffXd()
     ad_context = ad.CreateDefaultContext()

@@ -5,7 +5,7 @@ constraints determine every other variable, one knot after the other, each
 muscle on its own:
 
 - at t0 the fibers are isometric: ``F~T_0`` is the static equilibrium at
-  ``lMT_0`` (``mechanics.static_equilibrium``), ``dF~T_0 = kT (F~T_0 + c3) vMT_0 / lTs``,
+  ``lMT_0`` (``mechanics.static_equilibrium``), ``dF~T_0 = fT'(lT~_0) vMT_0 / lTs``,
   and the SRS reference is the fiber length there;
 - from knot j-1 to j the trapezoidal collocation (DirectCollocation's defect
   for these linear dynamics) gives ``dF~T_j = 2 (F~T_j - F~T_j-1)/h - dF~T_j-1``,
@@ -32,8 +32,12 @@ import dataclasses
 
 import numpy as np
 
-from srs_drake.muscle import curves, mechanics
+from srs_drake.muscle import mechanics
 
+# An objective decrease below this (absolute, in the scaled objective: a mean squared
+# torque error relative to the trial's largest torque) is negligible: 1e-13 is a change
+# of the relative RMS torque error by about 3e-7.
+ABSOLUTE_DECREASE = 1e-13
 NEWTON_TOLERANCE = 1e-9  # normalized tendon force (2e-5 N for the strongest muscle)
 NEWTON_ITERATIONS = 30
 
@@ -65,7 +69,6 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     lmt = problem.lmt_rec[:M] + MM * offset_mm[None, :]
     vmt = problem.vmt_rec[:M]
     kT, lTs = p.tendon_stiffness, p.tendon_slack_length
-    c3 = curves.TENDON_C3
     F = np.zeros((M, N))
     dF = np.zeros((M, N))
     S = np.zeros((M, N, 2))
@@ -75,8 +78,9 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     # march when there is one, bisection otherwise).
     F0 = _static_start(lmt[0], a, p, previous.F[0] if previous is not None else None)
     lref, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F0, lmt[0], p)
-    dF0 = kT * (F0 + c3) * vmt[0] / lTs
-    pv = _with(p, lref, a)
+    # Isometric fiber: the tendon stretches with the MTU, dF~T/dt = kT (F~T + offset) vMT / lTs.
+    dF0 = kT * mechanics.tendon_length(F0, p)[1] * vmt[0] / lTs
+    pv = p.with_values(srs_reference_fiber_length=lref, onset_activation=a)
     r = mechanics.implicit_residual(F0, dF0, lmt[0], vmt[0], a, pv)
     G_F = r.d_tendon_force + r.d_tendon_force_rate * kT * vmt[0] / lTs + r.d_reference * dlM_dF
     G_a = r.d_activation + r.d_onset_activation
@@ -178,18 +182,15 @@ def _newton_all_knots(F, dF0, lmt, vmt, a, pv, h, iterations: int = 8):
 
 
 def _static_start(lmt0, a, p, guess):
-    """Static equilibrium at t0; Newton on the isometric force balance from ``guess``."""
+    """Static equilibrium at t0 (reference captured): Newton on the isometric force
+    balance from ``guess`` when there is one, else ``mechanics.static_equilibrium``."""
     if guess is not None:
         F = guess.copy()
         for _ in range(20):
-            r, _ = mechanics.isometric_fiber_force_along_tendon(F, lmt0, a, p)
-            h = 1e-7
-            r_up, _ = mechanics.isometric_fiber_force_along_tendon(F + h, lmt0, a, p)
-            slope = (r_up - r) / h - 1.0
-            step = (r - F) / slope
+            r = mechanics.isometric_residual(F, lmt0, a, p)
+            step = r.residual / r.d_tendon_force
             F = F - step
-            if np.max(np.abs(step)) < 1e-13:
-                # One more Newton step on the exact residual keeps full precision.
+            if np.max(np.abs(step)) < 1e-13 and np.all(F >= 0.0):
                 return F
     return mechanics.static_equilibrium(lmt0, a, p)
 
@@ -258,26 +259,47 @@ def _bounded_least_squares(H, g, lo, hi):
     return d
 
 
+@dataclasses.dataclass(frozen=True)
+class ReducedResult:
+    """The outcome of ``solve_reduced``."""
+
+    activations: np.ndarray
+    offset_mm: np.ndarray
+    march: March
+    iterations: int  # Levenberg-Marquardt iterations (Jacobian evaluations after the first)
+    status: str  # "converged", "iteration_limit" or "stalled" (no decrease found)
+    objective: float
+
+
 def solve_reduced(problem, weight: float, a0: np.ndarray, offset0: np.ndarray,
-                  max_iterations: int = 50, tolerance: float = 1e-5, static: bool = False):
+                  max_iterations: int = 50, tolerance: float = 1e-5, static: bool = False,
+                  previous: March | None = None) -> ReducedResult:
     """Bound-constrained Levenberg-Marquardt on the reduced least-squares problem.
 
-    Returns ``(a, offset_mm, march, iterations)``. The Gauss-Newton model uses the
-    exact Jacobian of the residuals (``residuals``); steps stay inside the bounds.
-    ``static`` fits the first knot only with the offsets held at zero.
+    The Gauss-Newton model uses the exact Jacobian of the residuals (``residuals``);
+    steps stay inside the bounds. ``static`` fits the first knot only with the offsets
+    held at zero. ``previous``: a march at nearby activations and offsets (a
+    neighbouring solution), which gives the collocation Newton its first guess.
+
+    Status: ``converged`` when the Gauss-Newton model predicts, or a step achieves, a
+    decrease below ``tolerance`` relative to the objective plus ``ABSOLUTE_DECREASE``
+    (or the step is negligible);
+    ``iteration_limit`` after ``max_iterations`` without that; ``stalled`` when no
+    step with a decrease was found (the damping grew past 1e10).
     """
     N = problem.N
     tol_mm = 0.0 if static else problem.options.mtu_length_tolerance / 1e-3
     lo = np.r_[np.asarray(problem.p.min_activation, dtype=float), np.full(N, -tol_mm)]
     hi = np.r_[np.full(N, problem.options.max_activation), np.full(N, tol_mm)]
     x = np.clip(np.r_[a0, offset0], lo, hi)
-    previous = None if static else getattr(problem, "_last_march", None)
+    previous = None if static else previous
     try:
         e, J, m = residuals(problem, x[:N], x[N:], weight, previous, static)
     except MarchError:
         e, J, m = residuals(problem, x[:N], x[N:], weight, None, static)
     value = float(e @ e)
     mu = 1e-4
+    status = "iteration_limit"
     iteration = 0
     for iteration in range(1, max_iterations + 1):
         g = J.T @ e
@@ -285,7 +307,9 @@ def solve_reduced(problem, weight: float, a0: np.ndarray, offset0: np.ndarray,
         scale = np.maximum(np.diag(H), 1e-12)
         # Converged when the Gauss-Newton model itself predicts a negligible decrease.
         newton = _bounded_least_squares(H + 1e-12 * np.diag(scale), g, lo - x, hi - x)
-        if -(g @ newton + 0.5 * newton @ H @ newton) <= tolerance * max(value, 1e-300):
+        negligible = tolerance * value + ABSOLUTE_DECREASE
+        if -(g @ newton + 0.5 * newton @ H @ newton) <= negligible:
+            status = "converged"
             break
         while True:
             step = _bounded_least_squares(H + mu * np.diag(scale), g, lo - x, hi - x)
@@ -300,36 +324,14 @@ def solve_reduced(problem, weight: float, a0: np.ndarray, offset0: np.ndarray,
                 break
             mu *= 10.0
             if mu > 1e10:
-                if not static:
-                    problem._last_march = m
-                return x[:N], x[N:], m, iteration
+                return ReducedResult(x[:N], x[N:], m, iteration, "stalled", value)
         gain = (value - value_t) / max(predicted, 1e-300)
         mu = mu * (0.3 if gain > 0.75 else 1.0 if gain > 0.25 else 3.0)
         span = np.where(hi > lo, hi - lo, 1.0)
-        converged = value - value_t <= tolerance * max(value, 1e-300) or \
+        converged = value - value_t <= negligible or \
             np.max(np.abs(trial - x) / span) < 1e-9
         x, e, J, m, value = trial, e_t, J_t, m_t, value_t
         if converged:
+            status = "converged"
             break
-    if not static:
-        problem._last_march = m  # the next solve's Newton predictor
-    return x[:N], x[N:], m, iteration
-
-
-class _Params:
-    """The parameters of ``p`` as plain attributes (the hot loop reads them often),
-    with this march's SRS reference and onset activation."""
-
-    def __init__(self, p, lref, onset):
-        from srs_drake.muscle.parameters import FIELD_NAMES
-
-        for name in FIELD_NAMES:
-            setattr(self, name, getattr(p, name))
-        self.srs_smoothing_width = p.srs_smoothing_width
-        self.srs_reference_fiber_length = lref
-        self.onset_activation = onset
-
-
-def _with(p, lref, onset):
-    return _Params(p, lref, onset)
-
+    return ReducedResult(x[:N], x[N:], m, iteration, status, value)

@@ -48,11 +48,12 @@ import math
 import time
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.planning import DirectCollocation
-from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
 from pydrake.systems.primitives import LinearSystem
 
+from srs_drake import snopt
+from srs_drake.fit.condensed import MarchError, ReducedResult, solve_reduced
 from srs_drake.fit.trial import Trial
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.parameters import MuscleParameters
@@ -67,20 +68,13 @@ SNOPT_SETTINGS = (
     ("Iterations limit", 100000),
     ("Superbasics limit", 20000),
 )
-IPOPT_SETTINGS = (
-    ("tol", 1e-8),
-    ("constr_viol_tol", 1e-10),
-    ("acceptable_tol", 1e-6),
-    ("max_iter", 3000),
-    ("linear_solver", "spral"),
-    ("spral_scaling", "mc64"),  # SPEC 7: the default scaling was pathologically slow
-    ("hessian_approximation", "limited-memory"),
-    ("print_level", 0),
-)
 
 
 class FitError(RuntimeError):
     """The optimizer did not converge: no result."""
+
+
+REDUCED_SOLVER = "Levenberg-Marquardt (reduced space)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,7 +87,7 @@ class FitOptions:
     mtu_length_tolerance: float = 0.5e-3  # m
     srs_smoothing_width: float = 1e-4
     major_iterations_limit: int = 3000
-    solver: str = "snopt"
+    curve_set: str | None = None  # None: the model's
 
     def __post_init__(self) -> None:
         for name in ("window", "knot_interval", "tendon_stiffness_scale", "max_activation",
@@ -107,6 +101,16 @@ class FitOptions:
 
 @dataclasses.dataclass
 class FitSolution:
+    """One solution of the activation problem, with what each solver reported.
+
+    ``status`` is ``"converged"`` only when the reduced-space solver converged and,
+    where the point was certified, SNOPT reported success. ``reduced_*`` describe
+    the reduced-space Levenberg-Marquardt solve (``condensed``); ``snopt`` is the
+    certification's report (``snopt.SnoptReport``: exit code, major and minor
+    iterations), None for an uncertified point. ``solve_seconds`` covers this
+    point's reduced solve plus its certification.
+    """
+
     weight: float  # SPEC units, N^2 m^2 s
     activations: np.ndarray
     times: np.ndarray  # knots
@@ -117,15 +121,15 @@ class FitSolution:
     torques: np.ndarray  # (M, K) simulated
     id_torques: np.ndarray  # (M, K)
     srs_reference: np.ndarray
-    solver: str
     status: str
-    iterations: int
+    reduced_status: str
+    reduced_iterations: int
+    reduced_seconds: float
+    snopt: snopt.SnoptReport | None
     solve_seconds: float
     tracking_cost: float  # integral of squared torque error, N^2 m^2 s
     effort: float  # sum a^2
-    raw: np.ndarray = dataclasses.field(repr=False, default=None)
-    reduced_iterations: int = 0  # Gauss-Newton iterations in reduced space
-    mtu_offset_mm: np.ndarray = None
+    mtu_offset_mm: np.ndarray
     march: object = dataclasses.field(repr=False, default=None)
 
     @property
@@ -136,12 +140,25 @@ class FitSolution:
     def objective(self) -> float:
         return self.tracking_cost + self.weight * self.effort
 
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
 
-def fit_parameters(base: MuscleParameters, options: FitOptions) -> MuscleParameters:
-    return base.replace(
-        srs_gamma=base.srs_gamma if options.srs else 0.0,
-        tendon_stiffness=base.tendon_stiffness * options.tendon_stiffness_scale,
-        srs_smoothing_width=options.srs_smoothing_width)
+    @property
+    def min_tendon_force(self) -> np.ndarray:
+        """Each muscle's smallest tendon force over the knots [N]."""
+        return self.tendon_force.min(axis=0)
+
+    def solver_report(self) -> dict:
+        """The solvers' own words, each under its own name (summary.json)."""
+        return {
+            "status": self.status,
+            "reduced_space": {"solver": REDUCED_SOLVER, "status": self.reduced_status,
+                              "iterations": self.reduced_iterations,
+                              "seconds": self.reduced_seconds},
+            "snopt": None if self.snopt is None else self.snopt.as_dict(),
+            "solve_seconds": self.solve_seconds,
+        }
 
 
 class ActivationProblem:
@@ -152,7 +169,9 @@ class ActivationProblem:
             raise ValueError(f"muscle parameters {list(parameters.names)} do not match the "
                              f"trial's muscles {list(trial.muscles)}")
         self.trial, self.options = trial, options
-        self.p = p = fit_parameters(parameters, options)
+        self.p = p = parameters.variant(
+            srs=options.srs, tendon_stiffness_scale=options.tendon_stiffness_scale,
+            srs_smoothing_width=options.srs_smoothing_width, curve_set=options.curve_set)
         h = options.knot_interval
         M = int(round(options.window / h)) + 1
         t0 = trial.time[0]
@@ -188,7 +207,7 @@ class ActivationProblem:
         tol_mm = options.mtu_length_tolerance / MM
         prog.AddBoundingBoxConstraint(p.min_activation, np.full(N, options.max_activation),
                                       self.a)
-        prog.AddBoundingBoxConstraint(-0.1, 5.0, self.F.ravel())
+        prog.AddBoundingBoxConstraint(0.0, 5.0, self.F.ravel())  # a muscle never pushes
         prog.AddBoundingBoxConstraint(-tol_mm, tol_mm, self.offset)
         prog.AddBoundingBoxConstraint(-200.0, 200.0, self.dF.ravel())
         prog.AddBoundingBoxConstraint(-50.0, 50.0, self.lref)
@@ -221,7 +240,7 @@ class ActivationProblem:
         for m in range(N):
             variables = np.concatenate([self.F[m], self.dF[m],
                                         [self.offset[m], self.a[m], self.lref[m]]])
-            pm = _MuscleParams(p, m, M)
+            pm = p.select([self.trial.muscles[m]])  # (1,) fields broadcast over the knots
             lmt_rec, vmt_rec = self.lmt_rec[:, m].copy(), self.vmt_rec[:, m].copy()
             lref0 = self.lref_nominal[m]
 
@@ -230,7 +249,8 @@ class ActivationProblem:
                 v = ExtractValue(x).ravel() if is_ad else np.asarray(x, dtype=float)
                 F, dF = v[:M], v[M:2 * M]
                 off, a, lref_mm = v[2 * M], v[2 * M + 1], v[2 * M + 2]
-                pj = pm.with_reference(lref0 + MM * lref_mm, a)
+                pj = pm.with_values(srs_reference_fiber_length=np.array([lref0 + MM * lref_mm]),
+                                    onset_activation=np.array([a]))
                 r = mechanics.implicit_residual(F, dF, lmt_rec + MM * off, vmt_rec,
                                                 np.full(M, a), pj)
                 if not is_ad:
@@ -266,7 +286,7 @@ class ActivationProblem:
             lref = self.lref_nominal + MM * lref_mm
             lmt, vmt = self.lmt_rec[0] + MM * off, self.vmt_rec[0]
             lM, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F, lmt, p)
-            q = F + 0.25  # F~T + c3: tendon stiffness fT' = kT (F~T + c3)
+            q = mechanics.tendon_length(F, p)[1]  # tendon stiffness fT' = kT q
             kT, lTs = p.tendon_stiffness, p.tendon_slack_length
             # Fiber isometric: tendon velocity lTs dF / (kT q) equals vMT.
             g1 = lTs * dF - kT * q * vmt
@@ -324,36 +344,12 @@ class ActivationProblem:
         for, so this is close to the answer; the problem is not convex (SRS, the
         force-length curve), and a start far from it can end in a worse local optimum.
         """
-        from srs_drake.fit.condensed import solve_reduced
-
         a0 = np.clip(np.full(self.N, 0.05), self.p.min_activation, self.options.max_activation)
         # Some effort weight even when the problem has none: with more muscles than
         # torques the static fit alone is degenerate; least effort picks a posture-like
         # pattern without co-contraction.
         static_weight = max(weight, STATIC_WEIGHT_FLOOR * self.cost_scale)
-        a, _, _, _ = solve_reduced(self, static_weight, a0, np.zeros(self.N), static=True)
-        return a
-
-    def initial_guess(self, weight: float = 0.0) -> np.ndarray:
-        """Static equilibrium along the recording at the static activations of t0
-        (``static_activations``)."""
-        p = self.p
-        a = self.static_activations(weight)
-        guess = np.zeros(self.prog.num_vars())
-        Fs = np.array([mechanics.static_equilibrium(self.lmt_rec[j], a, p)
-                       for j in range(self.M)])
-        dFs = np.gradient(Fs, self.h, axis=0)
-        for j in range(self.M):
-            self.prog.SetDecisionVariableValueInVector(self.F[:, j], Fs[j], guess)
-            self.prog.SetDecisionVariableValueInVector(self.dF[:, j], dFs[j], guess)
-        lM = mechanics.fiber_length_with_partials(Fs[0], self.lmt_rec[0], p)[0]
-        self.prog.SetDecisionVariableValueInVector(self.a, a, guess)
-        self.prog.SetDecisionVariableValueInVector(self.lref, (lM - self.lref_nominal) / MM,
-                                                   guess)
-        for k in range(self.M - 1):
-            self.prog.SetDecisionVariableValueInVector(self.dircol.time_step(k), [self.h],
-                                                       guess)
-        return guess
+        return solve_reduced(self, static_weight, a0, np.zeros(self.N), static=True).activations
 
     def full_vector(self, a: np.ndarray, offset_mm: np.ndarray, march) -> np.ndarray:
         """The DirectCollocation decision vector of a reduced-space point."""
@@ -370,20 +366,21 @@ class ActivationProblem:
         return x
 
     def solve(self, weight: float, start: tuple[np.ndarray, np.ndarray] | None = None,
-              certify: bool = True, tolerance: float = 1e-5) -> FitSolution:
+              certify: bool = True, tolerance: float = 1e-5, previous=None,
+              max_iterations: int = 50) -> FitSolution:
         """Solve for one effort weight (SPEC units); ``start``: (activations, offsets in
-        mm) of a neighbouring solution, else the static activations at t0.
+        mm) of a neighbouring solution, else the static activations at t0; ``previous``:
+        that solution's march (``FitSolution.march``), the collocation Newton's guess.
 
-        The reduced-space Gauss-Newton (``condensed``) finds the optimum; its point,
-        completed to every DirectCollocation variable, starts the full program, which
-        the NLP solver then certifies (and polishes) at its tolerances. With
+        The reduced-space Levenberg-Marquardt (``condensed``) finds the optimum; its
+        point, completed to every DirectCollocation variable, starts the full program,
+        which SNOPT then certifies (and polishes) at its tolerances. With
         ``certify=False`` that last step is skipped (the point satisfies every
         constraint to Newton's tolerance by construction; a trade-off sweep certifies
-        the solution it picks). ``tolerance``: the Gauss-Newton stop, on the relative
-        decrease of the objective its model predicts.
+        the solution it picks). ``tolerance``: the reduced solver's stop, on the
+        relative decrease of the objective its model predicts. The returned status
+        says whether it converged; ``certify`` raises ``FitError`` when SNOPT fails.
         """
-        from srs_drake.fit.condensed import MarchError, solve_reduced
-
         start_time = time.perf_counter()
         self._set_weight(weight)
         if start is None:
@@ -391,81 +388,64 @@ class ActivationProblem:
         else:
             a0, off0 = start
         try:
-            a, off, march, gn_iterations = solve_reduced(self, weight, a0, off0,
-                                                         tolerance=tolerance)
+            reduced = solve_reduced(self, weight, a0, off0, tolerance=tolerance,
+                                    previous=previous, max_iterations=max_iterations)
         except MarchError as err:
             raise FitError(f"trial {self.trial.label}, weight {weight:g}: {err}") from None
+        reduced_seconds = time.perf_counter() - start_time
+        solution = self._reduced_solution(weight, reduced, reduced_seconds)
         if not certify:
-            return self._reduced_solution(weight, a, off, march, gn_iterations,
-                                          time.perf_counter() - start_time)
-        return self.certify(weight, self.full_vector(a, off, march), start_time,
-                            gn_iterations)
+            return solution
+        if not solution.converged:
+            raise FitError(f"the reduced-space solver stopped without converging "
+                           f"({reduced.status} after {reduced.iterations} iterations) for "
+                           f"weight {weight:g} on trial {self.trial.label}")
+        return self.certify(solution)
 
-    def certify(self, weight: float, guess: np.ndarray, start_time: float | None = None,
-                gn_iterations: int = 0) -> FitSolution:
-        """Solve the full DirectCollocation program from ``guess`` with the NLP solver;
-        ``FitError`` if it does not report success."""
-        if start_time is None:
-            start_time = time.perf_counter()
-        self._set_weight(weight)
-        opts = SolverOptions()
-        if self.options.solver == "snopt":
-            solver = SnoptSolver()
-            settings = SNOPT_SETTINGS + (("Major iterations limit",
-                                          self.options.major_iterations_limit),)
-        elif self.options.solver == "ipopt":
-            solver = IpoptSolver()
-            settings = IPOPT_SETTINGS
-        else:
-            raise ValueError(f"unknown solver {self.options.solver!r}; use ipopt or snopt")
-        for key, value in settings:
-            opts.SetOption(solver.solver_id(), key, value)
-        result = solver.Solve(self.prog, guess, opts)
-        seconds = time.perf_counter() - start_time
-        status = result.get_solution_result().name
-        details = result.get_solver_details()
-        info = int(details.status if self.options.solver == "ipopt" else details.info)
-        if not result.is_success():
-            raise FitError(f"{self.options.solver.upper()} did not converge for weight "
-                           f"{weight:g} on trial {self.trial.label}: {status} (solver status "
-                           f"{info})")
-        solution = self._solution(result, weight, seconds, status, info)
-        solution.reduced_iterations = gn_iterations
-        return solution
-
-    def _reduced_solution(self, weight, a, off, march, iterations, seconds) -> FitSolution:
-        p = self.p
-        F = march.F
-        torques = np.array([self._torque_matrix(j) @ F[j] for j in range(self.M)])
-        c = self.trapezoid_weights()
-        return FitSolution(
-            weight=weight, activations=a, times=self.times,
-            tendon_force=F * p.max_isometric_force, normalized_tendon_force=F,
-            mtu_length=self.lmt_rec + MM * off[None, :], mtu_velocity=self.vmt_rec,
-            torques=torques, id_torques=self.id_torques, srs_reference=march.lref,
-            solver="Gauss-Newton (reduced space)", status="converged", iterations=iterations,
-            solve_seconds=seconds,
-            tracking_cost=float(np.sum(c[:, None] * (torques - self.id_torques) ** 2)),
-            effort=float(np.sum(a ** 2)), raw=None, reduced_iterations=iterations,
-            mtu_offset_mm=off, march=march)
-
-    def _solution(self, result, weight, seconds, status, info) -> FitSolution:
-        p = self.p
+    def certify(self, solution: FitSolution) -> FitSolution:
+        """Solve the full DirectCollocation program with SNOPT from a reduced-space
+        solution; ``FitError`` if SNOPT does not report success."""
+        self._set_weight(solution.weight)
+        settings = SNOPT_SETTINGS + (("Major iterations limit",
+                                      self.options.major_iterations_limit),)
+        guess = self.full_vector(solution.activations, solution.mtu_offset_mm, solution.march)
+        result, report = snopt.solve(self.prog, guess, settings)
+        if not report.success:
+            raise FitError(f"SNOPT did not converge for weight {solution.weight:g} on trial "
+                           f"{self.trial.label}: {report.status} (SNOPT exit code "
+                           f"{report.exit_code}: {report.exit_message})")
         F = np.array([result.GetSolution(self.F[:, j]) for j in range(self.M)])
-        off = result.GetSolution(self.offset)
-        a = result.GetSolution(self.a)
-        torques = np.array([self._torque_matrix(j) @ F[j] for j in range(self.M)])
+        certified = self._make_solution(
+            solution.weight, result.GetSolution(self.a), result.GetSolution(self.offset), F,
+            self.lref_nominal + MM * result.GetSolution(self.lref), solution.march)
+        return dataclasses.replace(
+            certified, status="converged", reduced_status=solution.reduced_status,
+            reduced_iterations=solution.reduced_iterations,
+            reduced_seconds=solution.reduced_seconds, snopt=report,
+            solve_seconds=solution.reduced_seconds + report.seconds)
+
+    def _reduced_solution(self, weight, reduced: ReducedResult, seconds) -> FitSolution:
+        m = reduced.march
+        solution = self._make_solution(weight, reduced.activations, reduced.offset_mm, m.F,
+                                       m.lref, m)
+        return dataclasses.replace(
+            solution, status=reduced.status, reduced_status=reduced.status,
+            reduced_iterations=reduced.iterations, reduced_seconds=seconds,
+            solve_seconds=seconds)
+
+    def _make_solution(self, weight, a, off, F, lref, march) -> FitSolution:
+        p = self.p
+        torques = np.einsum("jnk,n,jn->jk", self.arms, p.max_isometric_force, F)
         c = self.trapezoid_weights()
-        tracking = float(np.sum(c[:, None] * (torques - self.id_torques) ** 2))
         return FitSolution(
             weight=weight, activations=a, times=self.times,
             tendon_force=F * p.max_isometric_force, normalized_tendon_force=F,
             mtu_length=self.lmt_rec + MM * off[None, :], mtu_velocity=self.vmt_rec,
-            torques=torques, id_torques=self.id_torques,
-            srs_reference=self.lref_nominal + MM * result.GetSolution(self.lref),
-            solver=self.options.solver.upper(), status=status,
-            iterations=info, solve_seconds=seconds, tracking_cost=tracking,
-            effort=float(np.sum(a ** 2)), raw=result.GetSolution(), mtu_offset_mm=off)
+            torques=torques, id_torques=self.id_torques, srs_reference=lref,
+            status="", reduced_status="", reduced_iterations=0, reduced_seconds=0.0,
+            snopt=None, solve_seconds=0.0,
+            tracking_cost=float(np.sum(c[:, None] * (torques - self.id_torques) ** 2)),
+            effort=float(np.sum(a ** 2)), mtu_offset_mm=off, march=march)
 
 
 def _is_identity(grad: np.ndarray) -> bool:
@@ -473,52 +453,3 @@ def _is_identity(grad: np.ndarray) -> bool:
     a cheap test (diagonal ones, total sum n) avoids a dense product with it."""
     n = grad.shape[0]
     return bool(np.all(np.diagonal(grad) == 1.0) and grad.sum() == n)
-
-
-class _MuscleParams:
-    """One muscle's parameters broadcast to M knots."""
-
-    def __init__(self, p, m: int, M: int):
-        from srs_drake.muscle.parameters import FIELD_NAMES
-
-        self._fields = {name: np.full(M, getattr(p, name)[m]) for name in FIELD_NAMES}
-        self._fields["srs_smoothing_width"] = p.srs_smoothing_width
-
-    def with_reference(self, lref, onset):
-        view = _ParamView(None, **self._fields)
-        view.srs_reference_fiber_length = np.full_like(view.optimal_fiber_length, lref)
-        view.onset_activation = np.full_like(view.optimal_fiber_length, onset)
-        return view
-
-
-class _TiledParams:
-    """The parameters repeated for G knots (arrays of G*N), with per-call SRS fields."""
-
-    def __init__(self, p, G: int):
-        from srs_drake.muscle.parameters import FIELD_NAMES
-
-        self._fields = {name: np.tile(getattr(p, name), G) for name in FIELD_NAMES}
-        self._fields["srs_smoothing_width"] = p.srs_smoothing_width
-
-    def with_reference(self, lref, onset):
-        view = _ParamView(None, **self._fields)
-        view.srs_reference_fiber_length = lref
-        view.onset_activation = onset
-        return view
-
-
-class _ParamView:
-    """Parameters with some fields replaced by arrays (no copy, no validation)."""
-
-    def __init__(self, base, **fields):
-        self._base = base
-        self.__dict__.update(fields)
-
-    def __getattr__(self, name):
-        if self._base is None:
-            raise AttributeError(name)
-        return getattr(self._base, name)
-
-
-def is_autodiff(x) -> bool:
-    return isinstance(x, np.ndarray) and x.dtype == object and isinstance(x.flat[0], AutoDiffXd)

@@ -108,23 +108,36 @@ def summary(outcome: FitOutcome) -> dict:
         "weight": s.weight,
         "weight_units": "N^2 m^2 s (SPEC 5 objective)",
         "picked_by": "trade-off curvature" if outcome.tradeoff else "given",
-        "solver": s.solver,
+        "curve_set": outcome.problem.p.curve_set,
         "status": s.status,
-        "iterations": s.iterations,
-        "reduced_space_iterations": s.reduced_iterations,
-        "solve_seconds": s.solve_seconds,
+        "solver": s.solver_report(),
         "mean_activation": float(np.mean(s.activations)),
         "activations": dict(zip(trial.muscles, s.activations.tolist())),
         "mtu_length_offsets_mm": dict(zip(trial.muscles, s.mtu_offset_mm.tolist())),
+        "min_tendon_force_N": dict(zip(trial.muscles, s.min_tendon_force.tolist())),
         "tracking_cost": s.tracking_cost,
         "effort": s.effort,
         "consistency": outcome.consistency,
     }
     if outcome.tradeoff:
-        out["tradeoff_seconds"] = outcome.tradeoff.seconds
+        t = outcome.tradeoff
+        out["tradeoff"] = {"points": len(t.solutions), "converged": len(t.solutions)
+                           - len(t.failed), "failed": [
+                               {"weight": f.weight, "status": f.status} for f in t.failed],
+                           "sweep_seconds": t.sweep_seconds,
+                           "pick_certification_seconds": t.pick_seconds}
     if "true_activations" in trial.meta:
         out["true_activations"] = trial.meta["true_activations"]
     return out
+
+
+def _cell(value):
+    """A CSV cell: text as is, booleans as 0/1, None as empty."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return float(value)
+    return value
 
 
 def _csv(columns: dict[str, np.ndarray | list]) -> str:
@@ -189,9 +202,7 @@ def write_fit_outputs(outcome: FitOutcome, out_dir: Path) -> dict[str, Path]:
         paths["tradeoff_csv"] = out_dir / "tradeoff.csv"
         paths["tradeoff_png"] = out_dir / "tradeoff.png"
         rows = outcome.tradeoff.table()
-        texts["tradeoff_csv"] = _csv({k: [r[k] if not isinstance(r[k], bool) else
-                                          float(r[k]) for r in rows]
-                                      for k in rows[0] if k != "status"})
+        texts["tradeoff_csv"] = _csv({k: [_cell(r[k]) for r in rows] for k in rows[0]})
         figures["tradeoff_png"] = tradeoff_figure(outcome.tradeoff, trial.label)
     data = summary(outcome)
     data["versions"] = provenance.versions()

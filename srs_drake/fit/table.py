@@ -41,7 +41,8 @@ def comparison(model: str = "standing2d", trials=TRIALS, windows=WINDOWS, progre
             "rmse_mean_Nm": float(np.mean(s.rmse)),
             "mean_activation": float(np.mean(s.activations)),
             "status": s.status, "solve_seconds": s.solve_seconds,
-            "sweep_seconds": outcome.tradeoff.seconds if outcome.tradeoff else None,
+            "sweep_seconds": outcome.tradeoff.sweep_seconds if outcome.tradeoff else None,
+            "min_tendon_force_N": float(s.min_tendon_force.min()),
         })
     return rows
 

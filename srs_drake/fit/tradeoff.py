@@ -3,10 +3,11 @@
 The activation problem is solved for log-spaced weights ``w`` (SPEC units,
 N^2 m^2 s), from the largest down, each solve warm-started by extrapolating
 the two previous solutions' activations and offsets along log w (a secant
-predictor). Each point is a reduced-space Gauss-Newton solution (every
+predictor). Each point is a reduced-space Levenberg-Marquardt solution (every
 constraint met to Newton's tolerance, the objective converged to a relative
-1e-4); the picked point is then certified by SNOPT on the full
-DirectCollocation program. The curve of tracking error (mean RMSE
+1e-4) with the status that solver reported; points that did not converge are
+kept in the table with their status but take no part in the pick. The picked
+point is then certified by SNOPT on the full DirectCollocation program. The curve of tracking error (mean RMSE
 over the coordinates, N m) against effort (sum of squared activations) is an
 L-shaped curve; the chosen solution is its point of highest curvature (SPEC 5):
 beyond it, less effort costs a large rise in tracking error. Curvature is
@@ -22,10 +23,11 @@ so the largest positive value is picked.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
-from srs_drake.fit.problem import ActivationProblem, FitSolution
+from srs_drake.fit.problem import ActivationProblem, FitError, FitSolution
 
 SWEEP_TOLERANCE = 1e-4  # Gauss-Newton stop for the sweep points; SNOPT certifies the pick
 
@@ -34,12 +36,17 @@ SWEEP_TOLERANCE = 1e-4  # Gauss-Newton stop for the sweep points; SNOPT certifie
 class TradeOff:
     solutions: list[FitSolution]  # in order of decreasing weight
     pick: int
-    curvature: np.ndarray
-    seconds: float
+    curvature: np.ndarray  # NaN for points that did not converge
+    sweep_seconds: float  # every point's reduced solve, the whole sweep
+    pick_seconds: float  # the pick's SNOPT certification
 
     @property
     def chosen(self) -> FitSolution:
         return self.solutions[self.pick]
+
+    @property
+    def failed(self) -> list[FitSolution]:
+        return [s for s in self.solutions if not s.converged]
 
     def table(self) -> list[dict]:
         rows = []
@@ -49,7 +56,10 @@ class TradeOff:
                          "rmse_mean_Nm": float(np.mean(s.rmse)),
                          "mean_activation": float(np.mean(s.activations)),
                          "curvature": float(self.curvature[i]), "picked": i == self.pick,
-                         "status": s.status, "iterations": s.reduced_iterations,
+                         "status": s.status, "reduced_status": s.reduced_status,
+                         "reduced_iterations": s.reduced_iterations,
+                         "snopt_major_iterations": None if s.snopt is None
+                         else s.snopt.major_iterations,
                          "solve_seconds": s.solve_seconds})
         return rows
 
@@ -93,33 +103,42 @@ def corner(effort: np.ndarray, error: np.ndarray, weights: np.ndarray) -> tuple[
 
 
 def sweep(problem: ActivationProblem, weights: np.ndarray | None = None,
-          progress=None) -> TradeOff:
-    import time
-
+          progress=None, max_iterations: int = 50) -> TradeOff:
+    """Solve for every weight (module doc); ``FitError`` when fewer than three points
+    converged (no curve to pick from)."""
     weights = np.sort(np.asarray(default_weights(problem) if weights is None else weights,
                                  dtype=float))[::-1]
     start = time.perf_counter()
-    solutions = []
-    warm = None
-    for i, w in enumerate(weights):
+    solutions: list[FitSolution] = []
+    good: list[FitSolution] = []  # converged points, the predictor's history
+    warm, previous = None, None
+    for w in weights:
         if progress:
             progress(f"weight {w:.3g}")
-        if i >= 2:
-            # Secant predictor along log w from the two previous solutions.
-            ratio = np.log(w / weights[i - 1]) / np.log(weights[i - 1] / weights[i - 2])
-            prev, prev2 = solutions[-1], solutions[-2]
+        if len(good) >= 2:
+            # Secant predictor along log w from the two previous converged solutions.
+            prev, prev2 = good[-1], good[-2]
+            ratio = np.log(w / prev.weight) / np.log(prev.weight / prev2.weight)
             warm = (prev.activations + ratio * (prev.activations - prev2.activations),
                     prev.mtu_offset_mm + ratio * (prev.mtu_offset_mm - prev2.mtu_offset_mm))
-        sol = problem.solve(float(w), start=warm, certify=False, tolerance=SWEEP_TOLERANCE)
+        sol = problem.solve(float(w), start=warm, certify=False, tolerance=SWEEP_TOLERANCE,
+                            previous=previous, max_iterations=max_iterations)
         solutions.append(sol)
-        warm = (sol.activations, sol.mtu_offset_mm)
-    effort = np.array([s.effort for s in solutions])
-    error = np.array([float(np.mean(s.rmse)) for s in solutions])
-    pick, kappa = corner(effort, error, weights)
-    chosen = solutions[pick]
-    certified = problem.certify(chosen.weight, problem.full_vector(
-        chosen.activations, chosen.mtu_offset_mm, chosen.march))
-    certified.reduced_iterations = chosen.reduced_iterations
-    certified.solve_seconds += chosen.solve_seconds  # its own solve plus the certification
-    solutions[pick] = certified
-    return TradeOff(solutions, pick, kappa, time.perf_counter() - start)
+        if sol.converged:
+            good.append(sol)
+            warm, previous = (sol.activations, sol.mtu_offset_mm), sol.march
+    sweep_seconds = time.perf_counter() - start
+    ok = np.array([s.converged for s in solutions])
+    if ok.sum() < 3:
+        raise FitError(f"trade-off on trial {problem.trial.label}: only {int(ok.sum())} of "
+                       f"{len(solutions)} weights converged; no curve to pick from")
+    idx = np.flatnonzero(ok)
+    effort = np.array([solutions[i].effort for i in idx])
+    error = np.array([float(np.mean(solutions[i].rmse)) for i in idx])
+    pick_among, kappa_ok = corner(effort, error, weights[idx])
+    kappa = np.full(len(solutions), np.nan)
+    kappa[idx] = kappa_ok
+    pick = int(idx[pick_among])
+    start_pick = time.perf_counter()
+    solutions[pick] = problem.certify(solutions[pick])
+    return TradeOff(solutions, pick, kappa, sweep_seconds, time.perf_counter() - start_pick)

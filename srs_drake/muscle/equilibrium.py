@@ -6,9 +6,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from srs_drake.muscle import curves, mechanics
+from srs_drake.muscle import mechanics
 from srs_drake.muscle._ops import float_values
-from srs_drake.muscle.srs import srs_stretch
 from srs_drake.muscle.validation import as_muscle_vector, check_activation, check_mtu_length
 
 
@@ -36,10 +35,9 @@ def equilibrium_state(mtu_length, activation, parameters) -> EquilibriumState:
     check_activation(a, names)
     check_mtu_length(lMT, names, parameters)
     F = mechanics.static_equilibrium(lMT, a, parameters, names=names)
-    lT = mechanics.tendon_length_from_force(F, parameters)
-    lM, _, sin_a = mechanics.fiber_geometry(lMT, lT, parameters)
-    return EquilibriumState(F, F * parameters.max_isometric_force, lM, lT, np.arcsin(sin_a), a,
-                            lMT)
+    g = mechanics.geometry(F, lMT, parameters)
+    return EquilibriumState(F, F * parameters.max_isometric_force, g.fiber_length,
+                            g.tendon_length, np.arcsin(g.sin_pennation), a, lMT)
 
 
 def equilibrate(system, context, activation=None, mtu_length=None) -> EquilibriumState:
@@ -81,10 +79,7 @@ def mtu_length_for_fiber_length(fiber_length, activation, parameters) -> np.ndar
         raise ValueError(f"muscle {names[i]!r}: fiber_length {lM[i]:.6g} m is not longer than "
                          f"the fiber thickness {h[i]:.6g} m")
     cos_a = np.sqrt(1.0 - (h / lM) ** 2)
-    x = lM / parameters.optimal_fiber_length
-    fl = curves.active_force_length(x)
-    fsrs = parameters.srs_gamma * a * fl * srs_stretch(np.zeros_like(x), parameters.srs_delta,
-                                                       parameters.srs_smoothing_width)
-    F = (np.maximum(a, parameters.min_activation) * fl + curves.passive_force_length(x)
-         + fsrs) * cos_a
-    return mechanics.tendon_length_from_force(F, parameters) + lM * cos_a
+    el = mechanics.fiber_elements(lM, parameters, reference="captured", onset=a)
+    F = (mechanics.contractile_activation(a, parameters) * el.active_force_length
+         + el.passive_force + el.srs_force) * cos_a
+    return mechanics.tendon_length(F, parameters)[0] + lM * cos_a

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from srs_drake.muscle.curves import DEFAULT_TENDON_STIFFNESS
+from srs_drake.muscle.curves import DEFAULT_CURVE_SET, DEFAULT_TENDON_STIFFNESS, get_curve_set
 from srs_drake.muscle.srs import SRS_DELTA, SRS_GAMMA
 
 DEFAULT_MIN_ACTIVATION = 0.01
@@ -53,7 +53,14 @@ class MuscleParameters:
 
     ``srs_smoothing_width`` is shared by all muscles: 0 selects the exact
     piecewise SRS law, a positive value the smooth law of that width
-    (``srs.srs_stretch_smooth``).
+    (``srs.srs_stretch_smooth``). ``curve_set`` names the tendon and passive
+    curves (``curves.CURVE_SETS``; default ``degroote2016``, SPEC 2.1).
+
+    This is the package's one parameter type. Constructed normally, its
+    fields are validated float arrays; ``with_values`` makes an unvalidated
+    copy whose fields may be any arrays that broadcast against the inputs
+    (AutoDiffXd values in a Drake Context, one muscle's values against many
+    knots, the SRS reference of one march), for the numerical kernels.
     """
 
     names: tuple[str, ...]
@@ -69,6 +76,7 @@ class MuscleParameters:
     onset_activation: np.ndarray
     min_activation: np.ndarray
     srs_smoothing_width: float = 0.0
+    curve_set: str = DEFAULT_CURVE_SET
 
     def __post_init__(self) -> None:
         names = tuple(self.names)
@@ -91,7 +99,35 @@ class MuscleParameters:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "srs_smoothing_width", float(self.srs_smoothing_width))
+        object.__setattr__(self, "curve_set", get_curve_set(self.curve_set).name)
         validate_parameters(self)
+
+    def with_values(self, **arrays) -> MuscleParameters:
+        """An unvalidated copy with some fields replaced by arbitrary arrays (class doc).
+
+        Not for user input: nothing is checked or converted.
+        """
+        unknown = set(arrays) - set(FIELD_NAMES) - {"srs_smoothing_width", "curve_set"}
+        if unknown:
+            raise ValueError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
+        new = object.__new__(MuscleParameters)
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(arrays)
+        return new
+
+    def variant(self, *, srs: bool = True, tendon_stiffness_scale: float = 1.0,
+                srs_smoothing_width: float | None = None,
+                curve_set: str | None = None) -> MuscleParameters:
+        """The model variant of an analysis: SRS off (``gamma = 0``) unless ``srs``,
+        tendon stiffness scaled, and the SRS smoothing width and curve set if given."""
+        changes: dict = {"tendon_stiffness": self.tendon_stiffness * tendon_stiffness_scale}
+        if not srs:
+            changes["srs_gamma"] = 0.0
+        if srs_smoothing_width is not None:
+            changes["srs_smoothing_width"] = srs_smoothing_width
+        if curve_set is not None:
+            changes["curve_set"] = curve_set
+        return self.replace(**changes)
 
     @property
     def size(self) -> int:
@@ -113,6 +149,7 @@ class MuscleParameters:
         onset_activation=0.0,
         min_activation=DEFAULT_MIN_ACTIVATION,
         srs_smoothing_width: float = 0.0,
+        curve_set: str = DEFAULT_CURVE_SET,
     ) -> MuscleParameters:
         """Parameters with the package defaults for everything not given.
 
@@ -135,11 +172,12 @@ class MuscleParameters:
             onset_activation=onset_activation,
             min_activation=min_activation,
             srs_smoothing_width=srs_smoothing_width,
+            curve_set=curve_set,
         )
 
     def replace(self, **changes) -> MuscleParameters:
         """A copy with some fields changed (scalars broadcast to all muscles)."""
-        unknown = set(changes) - set(FIELD_NAMES) - {"srs_smoothing_width", "names"}
+        unknown = set(changes) - set(FIELD_NAMES) - {"srs_smoothing_width", "curve_set"}
         if unknown:
             raise ValueError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
@@ -160,6 +198,7 @@ class MuscleParameters:
             names=tuple(muscles),
             **{name: getattr(self, name)[idx] for name in FIELD_NAMES},
             srs_smoothing_width=self.srs_smoothing_width,
+            curve_set=self.curve_set,
         )
 
     def as_dict(self) -> dict:
@@ -168,11 +207,14 @@ class MuscleParameters:
         for name in FIELD_NAMES:
             out[name] = getattr(self, name).tolist()
         out["srs_smoothing_width"] = self.srs_smoothing_width
+        out["curve_set"] = self.curve_set
         return out
 
     @classmethod
     def from_mapping(cls, data: Mapping) -> MuscleParameters:
-        return cls(**{k: data[k] for k in ("names", *FIELD_NAMES, "srs_smoothing_width")})
+        """Inverse of ``as_dict`` (a mapping without ``curve_set`` gets the default)."""
+        return cls(**{k: data[k] for k in ("names", *FIELD_NAMES, "srs_smoothing_width")},
+                   curve_set=data.get("curve_set", DEFAULT_CURVE_SET))
 
 
 def _bad(names: Sequence[str], mask: np.ndarray, field: str, rule: str, values) -> ValueError:

@@ -14,21 +14,27 @@ Ports (all vectors of N, one entry per muscle, in ``muscle_names()`` order)::
                                                  ->  srs_fiber_stretch       [1]
 
 The continuous state is the normalized tendon force ``F~T`` of each muscle;
-``dF~T/dt`` is the explicit dynamics of ``mechanics.solve`` (SPEC 2.4).
-Fiber forces are along the fiber; the tendon force is their sum times
-``cos(alpha)``. ``srs_fiber_stretch`` is ``(lM - lM_ref) / lM0``.
+``dF~T/dt`` is the explicit dynamics of ``mechanics.explicit_dynamics``
+(SPEC 2.4). Fiber forces are along the fiber; the tendon force is their sum
+times ``cos(alpha)``. ``srs_fiber_stretch`` is ``(lM - lM_ref) / lM0``.
+``tendon_force``, ``normalized_tendon_force`` and ``tendon_length`` depend on
+the state and parameters only (no direct feedthrough from the inputs), so a
+Diagram may feed the tendon force back into the MTU length without an
+algebraic loop.
 
 Every parameter of ``MuscleParameters`` lives in the Context, in one numeric
 parameter vector (like Drake's own named parameter vectors): N values per
 field in the order of ``parameters.FIELD_NAMES``, then the shared SRS
-smoothing width. One system serves many parameter sets:
-``set_parameters(context, srs_gamma=0)`` switches SRS off,
-``set_parameters(context, tendon_stiffness=70)`` doubles the tendon stiffness.
+smoothing width and the index of the curve set in ``curves.CURVE_SET_NAMES``.
+One system serves many parameter sets: ``set_parameters(context, srs_gamma=0)``
+switches SRS off, ``set_parameters(context, tendon_stiffness=70)`` doubles the
+tendon stiffness, ``set_parameters(context, curve_set="opensim4.6")`` swaps the
+tendon and passive curves.
 
 Scalar types: float, AutoDiffXd and Expression (``TemplateSystem``). The
-AutoDiffXd time derivatives use analytic partials computed with vectorized
-numpy (``mechanics.solve_with_partials``) whenever the parameters carry no
-gradients; otherwise, and for Expression, the scalar-generic ``mechanics.solve``.
+AutoDiffXd time derivatives use the analytic partials of
+``mechanics.explicit_dynamics`` (vectorized numpy) whenever the parameters
+carry no gradients; otherwise, and for Expression, its scalar-generic path.
 """
 
 from __future__ import annotations
@@ -41,14 +47,15 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.muscle import mechanics
 from srs_drake.muscle._ops import float_values as _float_values
+from srs_drake.muscle.curves import CURVE_SET_NAMES
 from srs_drake.muscle.parameters import FIELD_NAMES, MuscleParameters
 from srs_drake.muscle.validation import as_muscle_vector, check_finite, check_inputs
 
 INPUT_PORTS = ("activation", "mtu_length", "mtu_velocity")
+# Outputs that depend on the state and parameters only (no direct feedthrough).
+STATE_OUTPUT_PORTS = ("tendon_force", "normalized_tendon_force", "tendon_length")
 OUTPUT_PORTS = (
-    "tendon_force",
-    "normalized_tendon_force",
-    "tendon_length",
+    *STATE_OUTPUT_PORTS,
     "fiber_length",
     "fiber_velocity",
     "pennation_angle",
@@ -57,37 +64,27 @@ OUTPUT_PORTS = (
     "srs_force",
     "srs_fiber_stretch",
 )
-SMOOTHING_WIDTH = "srs_smoothing_width"
-
-
-class _Params:
-    """The numeric parameters of one Context, as attributes (arrays of N)."""
-
-    __slots__ = (*FIELD_NAMES, SMOOTHING_WIDTH)
-
-    @classmethod
-    def unpack(cls, values: np.ndarray, n: int) -> _Params:
-        """Split the packed parameter vector (layout in ``MuscleTendonUnits_``)."""
-        p = cls()
-        for k, name in enumerate(FIELD_NAMES):
-            setattr(p, name, values[k * n:(k + 1) * n])
-        p.srs_smoothing_width = values[len(FIELD_NAMES) * n]
-        return p
 
 
 def _pack(parameters: MuscleParameters) -> np.ndarray:
+    """The Context's parameter vector (layout in the module doc)."""
     return np.concatenate(
-        [getattr(parameters, name) for name in FIELD_NAMES] + [[parameters.srs_smoothing_width]]
+        [getattr(parameters, name) for name in FIELD_NAMES]
+        + [[parameters.srs_smoothing_width, CURVE_SET_NAMES.index(parameters.curve_set)]]
     )
 
 
+def _unpack(defaults: MuscleParameters, values: np.ndarray) -> MuscleParameters:
+    """An unvalidated ``MuscleParameters`` view of a packed vector (floats or AutoDiffXd);
+    the shared smoothing width and curve set are read as floats (they select laws)."""
+    n = defaults.size
+    fields = {name: values[k * n:(k + 1) * n] for k, name in enumerate(FIELD_NAMES)}
+    tail = _float_values(values[len(FIELD_NAMES) * n:])
+    return defaults.with_values(**fields, srs_smoothing_width=float(tail[0]),
+                                curve_set=CURVE_SET_NAMES[int(round(tail[1]))])
+
+
 def _output_value(name: str, sol: mechanics.MuscleSolution, p):
-    if name == "tendon_force":
-        return p.max_isometric_force * sol.normalized_tendon_force
-    if name == "normalized_tendon_force":
-        return sol.normalized_tendon_force
-    if name == "tendon_length":
-        return sol.tendon_length
     if name == "fiber_length":
         return sol.fiber_length
     if name == "fiber_velocity":
@@ -138,8 +135,12 @@ def MuscleTendonUnits_(T):
                 ),
                 {self.all_sources_ticket()},
             )
+            state_only = {self.xc_ticket(), self.pn_ticket()}
+            for name in STATE_OUTPUT_PORTS:
+                self.DeclareVectorOutputPort(name, n, self._make_state_output_calc(name),
+                                             prerequisites_of_calc=state_only)
             ticket = {self._solution_cache.ticket()}
-            for name in OUTPUT_PORTS:
+            for name in OUTPUT_PORTS[len(STATE_OUTPUT_PORTS):]:
                 self.DeclareVectorOutputPort(
                     name, n, self._make_output_calc(name), prerequisites_of_calc=ticket
                 )
@@ -163,22 +164,21 @@ def MuscleTendonUnits_(T):
             return self._parameter_index
 
         # -- parameters in the Context -------------------------------------
-        def _read_parameters(self, context) -> _Params:
+        def _read_parameters(self, context) -> MuscleParameters:
             vec = context.get_numeric_parameter(self._parameter_index)
-            p = _Params.unpack(vec.get_value() if is_float else vec.CopyToVector(), self._n)
-            p.srs_smoothing_width = float(_float_values(p.srs_smoothing_width))
-            return p
+            return _unpack(self._defaults, vec.get_value() if is_float else vec.CopyToVector())
 
         def get_parameters(self, context) -> MuscleParameters:
-            """The Context's parameters as a (float) ``MuscleParameters``."""
+            """The Context's parameters as a validated (float) ``MuscleParameters``."""
             values = _float_values(
                 context.get_numeric_parameter(self._parameter_index).CopyToVector()
             )
-            p = _Params.unpack(values, self._n)
+            p = _unpack(self._defaults, values)
             return MuscleParameters(
                 names=self._defaults.names,
                 **{name: getattr(p, name) for name in FIELD_NAMES},
-                srs_smoothing_width=float(p.srs_smoothing_width),
+                srs_smoothing_width=p.srs_smoothing_width,
+                curve_set=p.curve_set,
             )
 
         def set_parameters(self, context, parameters: MuscleParameters | None = None,
@@ -215,16 +215,13 @@ def MuscleTendonUnits_(T):
             return [port.Eval(context) for port in self._inputs]
 
         def _check(self, F, a, lMT, vMT, p):
-            if is_float:
-                check_inputs(self._defaults.names, p, normalized_tendon_force=F,
-                             activation=a, mtu_length=lMT, mtu_velocity=vMT)
-            else:
-                values = [_float_values(x) for x in (F, a, lMT, vMT)]
-                if all(v is not None for v in values):
-                    pf = _FloatView(p)
-                    check_inputs(self._defaults.names, pf, normalized_tendon_force=values[0],
-                                 activation=values[1], mtu_length=values[2],
-                                 mtu_velocity=values[3])
+            values = [_float_values(x) for x in (F, a, lMT, vMT)]
+            if any(v is None for v in values):
+                return  # symbolic: nothing to check
+            pf = p if is_float else p.with_values(
+                **{name: _float_values(getattr(p, name)) for name in FIELD_NAMES})
+            check_inputs(self._defaults.names, pf, normalized_tendon_force=values[0],
+                         activation=values[1], mtu_length=values[2], mtu_velocity=values[3])
 
         def _state(self, context):
             x = context.get_continuous_state_vector()
@@ -235,7 +232,21 @@ def MuscleTendonUnits_(T):
             a, lMT, vMT = self._read_inputs(context)
             F = self._state(context)
             self._check(F, a, lMT, vMT, p)
-            abstract_value.set_value((mechanics.solve(F, lMT, vMT, a, p), p))
+            abstract_value.set_value(
+                (mechanics.explicit_dynamics(F, lMT, vMT, a, p), p))
+
+        def _make_state_output_calc(self, name):
+            def calc(context, output):
+                p = self._read_parameters(context)
+                F = self._state(context)
+                if name == "normalized_tendon_force":
+                    output.SetFromVector(F)
+                elif name == "tendon_force":
+                    output.SetFromVector(p.max_isometric_force * F)
+                else:  # tendon_length
+                    output.SetFromVector(mechanics.tendon_length(F, p)[0])
+
+            return calc
 
         def _make_output_calc(self, name):
             def calc(context, output):
@@ -262,15 +273,13 @@ def MuscleTendonUnits_(T):
             grad = ExtractGradient(vec)
             if grad.size and np.any(grad):
                 return None
-            p = _Params.unpack(ExtractValue(vec).ravel(), self._n)
-            p.srs_smoothing_width = float(p.srs_smoothing_width)
+            p = _unpack(self._defaults, ExtractValue(vec).ravel())
             ad_inputs = self._read_inputs(context)
             ad_state = self._state(context)
             a, lMT, vMT = (ExtractValue(x).ravel() for x in ad_inputs)
             F = ExtractValue(ad_state).ravel()
-            check_inputs(self._defaults.names, p, normalized_tendon_force=F, activation=a,
-                         mtu_length=lMT, mtu_velocity=vMT)
-            sol, d = mechanics.solve_with_partials(F, lMT, vMT, a, p)
+            self._check(F, a, lMT, vMT, p)
+            sol, d = mechanics.explicit_dynamics(F, lMT, vMT, a, p, partials=True)
             grads = [ExtractGradient(x) for x in (ad_state, ad_inputs[1], ad_inputs[2],
                                                   ad_inputs[0])]
             width = max(g.shape[1] for g in grads)
@@ -283,16 +292,6 @@ def MuscleTendonUnits_(T):
                                       gradient).ravel()
 
     return Impl
-
-
-class _FloatView:
-    """Float values of a ``_Params`` (for input checks in non-float contexts)."""
-
-    def __init__(self, p):
-        self._p = p
-
-    def __getattr__(self, name):
-        return _float_values(getattr(self._p, name))
 
 
 def _to_T(T, values):

@@ -28,8 +28,8 @@ body P. Points on those bodies are moved by it, so that muscle geometry is
 exactly OpenSim's: ``p = p_plant + R_WP delta(q)``, and
 ``J = J_plant - [R_WP delta]x J_w,P + R_WP delta'(q) e_q``. Kinematics come from the plant itself
 (``CalcPointsPositions``, ``CalcJacobianTranslationalVelocity``), one call of
-each per body, on a scratch plant context owned by this system (its outputs
-depend only on the input port).
+each per body, on a scratch plant Context kept in a cache entry of this
+system's Context (its outputs depend only on the input port).
 
 Scalar types: float and AutoDiffXd (through ``TemplateSystem``); the
 AutoDiffXd version evaluates an AutoDiffXd copy of the plant.
@@ -164,36 +164,59 @@ class HingeCorrection:
         self.R_child_offset = np.array(spec["R_child_offset"], dtype=float)
         self._axis_cross = _skew(self.axis)
 
-    def delta(self, q: float) -> tuple[np.ndarray, np.ndarray]:
-        """``delta(q)`` and ``d delta/dq`` in the plant-parent body frame."""
+    def delta(self, q: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``delta(q)``, ``d delta/dq`` and ``d^2 delta/dq^2`` in the plant-parent body frame.
+
+        With ``t(q)`` the joint's translation and ``h(q) = c + R(q) (p0 - c)`` the hinge's
+        image of the child origin (``h' = K (h - c)``, ``K`` the axis' cross-product
+        matrix): forward joints ``delta = R_po (t - h)``; reversed ones
+        ``delta = M w`` with ``w = h - t``, ``M = R_co R(q)^T`` and ``M' = -M K``, so
+        ``delta' = M (w' - K w)`` and ``delta'' = M (w'' - 2 K w' + K K w)``.
+        """
         t = self.t_const.copy()
         dt = np.zeros(3)
+        d2t = np.zeros(3)
         for a, f in self.t_axes:
             value, slope = f.scalar(q)
             t += value * a
             dt += slope * a
+            d2t += f.curvature(q) * a
+        K = self._axis_cross
         rot = _rotation_about(self.axis, q)
         arm = rot @ (self.p0 - self.center)
         h = self.center + arm
-        dh = self._axis_cross @ arm
+        dh = K @ arm
+        d2h = K @ dh
         if self.forward:
-            return self.R_parent_offset @ (t - h), self.R_parent_offset @ (dt - dh)
+            P = self.R_parent_offset
+            return P @ (t - h), P @ (dt - dh), P @ (d2t - d2h)
         R = rot @ self.R_fixed
-        w, dw = h - t, dh - dt
+        w, dw, d2w = h - t, dh - dt, d2h - d2t
         M = self.R_child_offset @ R.T
-        return M @ w, M @ (dw - self._axis_cross @ w)
+        return M @ w, M @ (dw - K @ w), M @ (d2w - 2.0 * (K @ dw) + K @ (K @ w))
 
 
 def _moving_location(fn, q, lo, hi, is_float):
-    """Location component and its slope, at the coordinate clamped to [lo, hi]."""
+    """Location component and its slope, at the coordinate clamped to [lo, hi]; for
+    AutoDiffXd both carry their derivatives (the slope's through the curvature)."""
     qv = float(q) if is_float else q.value()
     inside = lo <= qv <= hi
-    value, slope = fn.scalar(min(max(qv, lo), hi))
+    clamped = min(max(qv, lo), hi)
+    value, slope = fn.scalar(clamped)
     if not inside:
         slope = 0.0
     if is_float:
         return value, slope
-    return AutoDiffXd(value, slope * q.derivatives()), slope
+    curvature = fn.curvature(clamped) if inside else 0.0
+    return (AutoDiffXd(value, slope * q.derivatives()),
+            AutoDiffXd(slope, curvature * q.derivatives()))
+
+
+class _Scratch:
+    """A mutable holder for the scratch plant Context kept in a cache entry."""
+
+    def __init__(self, context):
+        self.context = context
 
 
 @TemplateSystem.define("MusclePaths_")
@@ -208,13 +231,20 @@ def MusclePaths_(T):
             self._plant_float = plant
             self._description = description
             self._plant = plant if is_float else plant.ToScalarType[T]()
-            self._plant_context = self._plant.CreateDefaultContext()
             self._layout = layout = _PathLayout(plant, description)
             self._frames = [self._plant.get_body(body.index()).body_frame()
                             for body, _, _ in layout.bodies]
             self._world = self._plant.world_frame()
             n = layout.n_muscles
             self._state = self.DeclareVectorInputPort("plant_state", layout.nq + layout.nv)
+            # The plant is evaluated on a scratch Context kept in a cache entry (one per
+            # Context of this system), so the system itself holds no mutable state.
+            self._scratch = self.DeclareCacheEntry(
+                "scratch plant context",
+                ValueProducer(allocate=lambda: AbstractValue.Make(
+                    _Scratch(self._plant.CreateDefaultContext())),
+                    calc=lambda context, value: None),
+                {self.nothing_ticket()})
             self._cache = self.DeclareCacheEntry(
                 "muscle path geometry",
                 ValueProducer(allocate=lambda: AbstractValue.Make(object()),
@@ -246,7 +276,9 @@ def MusclePaths_(T):
             if not np.all(np.isfinite(q_values)):
                 bad = int(np.flatnonzero(~np.isfinite(q_values))[0])
                 raise ValueError(f"MusclePaths: plant_state position {bad} is not finite")
-            plant, ctx = self._plant, self._plant_context
+            plant = self._plant
+            ctx = self._scratch.get_mutable_cache_entry_value(context) \
+                .GetMutableValueOrThrow().context
             plant.SetPositions(ctx, q)
             dtype = float if is_float else object
             locations = layout.locations.astype(dtype)
@@ -255,7 +287,7 @@ def MusclePaths_(T):
                 coord = fixed if qi is None else q[qi]
                 value, slope = _moving_location(fn, coord, lo, hi, is_float or qi is None)
                 locations[i, axis] = value
-                if vi is not None and slope != 0.0:
+                if vi is not None and float_values(np.array([slope]))[0] != 0.0:
                     slopes.setdefault(i, []).append((axis, vi, slope))
             P = np.empty((layout.n_points, 3), dtype=dtype)
             J = np.empty((layout.n_points, 3, layout.nv), dtype=dtype)
@@ -272,7 +304,7 @@ def MusclePaths_(T):
                         for axis, vi, slope in slopes.get(i, ()):
                             J[i, :, vi] = J[i, :, vi] + R_WB[:, axis] * slope
             for corr, parent, qi, vi, idx in layout.corrections:
-                self._apply_correction(corr, parent, q[qi], vi, idx, P, J)
+                self._apply_correction(ctx, corr, parent, q[qi], vi, idx, P, J)
             first, second, incidence = layout.segments(layout.active_mask(q_values))
             d = P[second] - P[first]
             seg_len = np.sqrt((d * d).sum(axis=1))
@@ -283,17 +315,20 @@ def MusclePaths_(T):
             velocity = dL_dv @ v
             abstract_value.set_value((length, velocity, -dL_dv))
 
-        def _apply_correction(self, corr, parent, q, vi, idx, P, J):
+        def _apply_correction(self, ctx, corr, parent, q, vi, idx, P, J):
             """Move points beyond a hinge-approximated joint to OpenSim's geometry."""
-            plant, ctx = self._plant, self._plant_context
+            plant = self._plant
             body = plant.get_body(parent.index())
             qv = float(q) if is_float else q.value()
-            delta, ddelta = corr.delta(qv)
+            delta, ddelta, d2delta = corr.delta(qv)
             R_WP = plant.EvalBodyPoseInWorld(ctx, body).rotation().matrix()
             if not is_float:
-                # First order in q: delta(q) as an AutoDiffXd vector.
-                delta = np.array([AutoDiffXd(d, s * q.derivatives()) for d, s in
-                                  zip(delta, ddelta)], dtype=object)
+                # delta(q) and its slope as AutoDiffXd vectors (chain rule through q).
+                dq = q.derivatives()
+                delta = np.array([AutoDiffXd(d, s * dq) for d, s in zip(delta, ddelta)],
+                                 dtype=object)
+                ddelta = np.array([AutoDiffXd(s, c * dq) for s, c in zip(ddelta, d2delta)],
+                                  dtype=object)
             shift = R_WP @ delta
             Jw = plant.CalcJacobianSpatialVelocity(
                 ctx, JacobianWrtVariable.kV, body.body_frame(), np.zeros(3), self._world,

@@ -44,6 +44,10 @@ class OsimFunction:
         """Value and derivative at one float, without numpy overhead."""
         return float(self.value(x)), float(self.derivative(x))
 
+    def curvature(self, x: float) -> float:
+        """Second derivative at one float (for gradients of moment arms)."""
+        raise NotImplementedError
+
 
 @dataclasses.dataclass(frozen=True)
 class Constant(OsimFunction):
@@ -65,6 +69,9 @@ class Constant(OsimFunction):
     def scalar(self, x: float) -> tuple[float, float]:
         return self.constant, 0.0
 
+    def curvature(self, x: float) -> float:
+        return 0.0
+
 
 @dataclasses.dataclass(frozen=True)
 class LinearFunction(OsimFunction):
@@ -83,6 +90,9 @@ class LinearFunction(OsimFunction):
 
     def scalar(self, x: float) -> tuple[float, float]:
         return self.slope * x + self.intercept, self.slope
+
+    def curvature(self, x: float) -> float:
+        return 0.0
 
     def is_identity(self) -> bool:
         return self.slope == 1.0 and self.intercept == 0.0
@@ -115,6 +125,14 @@ class _CubicSpline(OsimFunction):
         dx = x - xs[k]
         return (ys[k] + dx * (bs[k] + dx * (cs[k] + dx * ds[k])),
                 bs[k] + dx * (2.0 * cs[k] + 3.0 * dx * ds[k]))
+
+    def curvature(self, x: float) -> float:
+        """``2 c_k + 6 d_k dx`` inside the knots; 0 on the linear extrapolations."""
+        xs, _, _, cs, ds = self._lists
+        if x < xs[0] or x > xs[-1]:
+            return 0.0
+        k = min(max(bisect.bisect_right(xs, x) - 1, 0), len(xs) - 2)
+        return 2.0 * cs[k] + 6.0 * (x - xs[k]) * ds[k]
 
     def _coefficients(self, x, y):
         raise NotImplementedError

@@ -9,9 +9,13 @@ a function ``F_T,m(a_m)`` of its activation alone
     subject to sum_m r_mk F_T,m(a_m) + tau_g,k = 0   for every joint k (not the platform)
                0 <= a_m <= a_max (0.3)
 
-with SNOPT (SPEC 7), the equilibrium slopes ``dF_T/da`` by central
-differences, and a final minimum-norm Newton correction of the free
-activations so that the balance holds to round-off.
+with SNOPT (SPEC 7), the exact equilibrium slopes ``dF_T/da``
+(``mechanics.static_equilibrium_slope``), and a final minimum-norm Newton correction of the free
+activations (kept within ``[a_min, a_max]``) so that the balance holds to
+round-off. A solve that SNOPT does not report as successful is an error,
+and so is a balance that the correction cannot close. Tendon forces are
+static equilibria, so ``F_T >= 0`` holds by construction (SPEC 2.1's
+non-negative curves); it is checked.
 
 Below its minimum activation ``a_min`` (0.01, OpenSim's ``minimum_activation``
 of these muscles) a muscle's contractile element does not change
@@ -28,8 +32,9 @@ import dataclasses
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
+from pydrake.solvers import MathematicalProgram
 
+from srs_drake import snopt
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.parameters import MuscleParameters
 
@@ -47,6 +52,7 @@ class BaselineActivations:
     gravity_torques: np.ndarray  # N m, per coordinate
     solver: str
     status: str
+    snopt: snopt.SnoptReport | None = None
 
     @property
     def max_residual(self) -> float:
@@ -77,10 +83,7 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
         return mechanics.static_equilibrium(mtu_length, a, parameters, names=parameters.names)
 
     def slopes(a):
-        h = 1e-7
-        up = np.minimum(a + h, 1.0)
-        dn = np.maximum(a - h, 0.0)
-        return (forces(up) - forces(dn)) / (up - dn)
+        return mechanics.static_equilibrium_slope(forces(a), mtu_length, a, parameters)
 
     def balance(a):
         return R.T @ (F0 * forces(a)) + tau_g
@@ -88,12 +91,17 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
     def jacobian(a):
         return R.T * (F0 * slopes(a))[None, :]
 
+    # SNOPT sees the balance relative to the largest gravity torque (order one); the
+    # Newton correction below then closes it in N m.
+    scale = 1.0 / max(float(np.max(np.abs(tau_g))), 1.0)
+
     def constraint(a):
         if a.dtype == object and isinstance(a.flat[0], AutoDiffXd):
             values = ExtractValue(a).ravel()
             grad = ExtractGradient(a)
-            return InitializeAutoDiff(balance(values), jacobian(values) @ grad).ravel()
-        return balance(np.asarray(a, dtype=float))
+            return InitializeAutoDiff(scale * balance(values),
+                                      scale * jacobian(values) @ grad).ravel()
+        return scale * balance(np.asarray(a, dtype=float))
 
     prog = MathematicalProgram()
     a = prog.NewContinuousVariables(n, "a")
@@ -106,12 +114,15 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
     # the least-squares guess of the linearized problem.
     guess = np.clip(np.linalg.lstsq(jacobian(np.full(n, 0.05)), -(balance(np.zeros(n))),
                                     rcond=None)[0], lower, upper)
-    options = SolverOptions()
-    solver = SnoptSolver()
-    for key, value in (("Major feasibility tolerance", 1e-12),
-                       ("Major optimality tolerance", 1e-10), ("Major iterations limit", 500)):
-        options.SetOption(solver.solver_id(), key, value)
-    result = solver.Solve(prog, guess, options)
+    result, report = snopt.solve(prog, guess, (
+        ("Major feasibility tolerance", 1e-10), ("Major optimality tolerance", 1e-8),
+        ("Major iterations limit", 500)))
+    bounds = f"[{float(np.min(lower)):g}, {upper:g}]"
+    if not report.success:
+        raise ValueError(
+            f"the posture cannot be held by the muscles with activations in {bounds} "
+            f"(their minimum activation to {upper:g}): SNOPT did not converge "
+            f"({report.status}, exit code {report.exit_code}: {report.exit_message})")
     act = np.clip(result.GetSolution(a), lower, upper)
     # Minimum-norm Newton correction of the free activations: exact balance.
     for _ in range(8):
@@ -122,17 +133,35 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
         J = jacobian(act)[:, free]
         if not free.any() or np.linalg.matrix_rank(J) < len(g):
             break
-        act[free] = np.clip(act[free] - J.T @ np.linalg.solve(J @ J.T, g), 0.0, upper)
+        act[free] = np.clip(act[free] - J.T @ np.linalg.solve(J @ J.T, g), lower[free], upper)
     g = balance(act)
     if np.max(np.abs(g)) > BALANCE_TOLERANCE:
         worst = ", ".join(f"{c} {v:+.3g} N m" for c, v in zip(coordinates, g)
                           if abs(v) > BALANCE_TOLERANCE)
         raise ValueError(
-            f"the posture cannot be held by the muscles with activations in [0, {upper:g}] "
-            f"(at least each muscle's minimum activation) "
-            f"(solver: {result.get_solution_result().name}; unbalanced: {worst})")
+            f"the posture cannot be held by the muscles with activations in {bounds} "
+            f"(their minimum activation to {upper:g}) "
+            f"(solver: {report.status}; unbalanced: {worst})")
     F = forces(act)
+    check_no_push(F0 * F, parameters.names, "least-effort baseline")
     return BaselineActivations(
         activations=act, normalized_tendon_force=F, tendon_force=F0 * F,
         coordinates=tuple(coordinates), muscle_torques=R.T @ (F0 * F), gravity_torques=tau_g,
-        solver="SNOPT", status=result.get_solution_result().name)
+        solver="SNOPT", status=report.status, snopt=report)
+
+
+class CompressiveForceError(ValueError):
+    """A muscle's tendon force is negative: the muscle would push (SPEC 2.1)."""
+
+
+def check_no_push(tendon_force: np.ndarray, names, where: str, times=None) -> None:
+    """Raise ``CompressiveForceError`` naming the muscle (and time) of the most negative
+    tendon force; ``tendon_force`` [N] is (N,) or (T, N)."""
+    F = np.atleast_2d(np.asarray(tendon_force, dtype=float))
+    if np.all(F >= 0.0):
+        return
+    k, i = np.unravel_index(int(np.argmin(F)), F.shape)
+    when = f" at t = {times[k]:.4g} s" if times is not None else ""
+    raise CompressiveForceError(
+        f"{where}: muscle {names[i]!r} pushes: tendon force {F[k, i]:.4g} N{when} "
+        f"(a muscle never pushes; check the curve set and the muscle's parameters)")

@@ -13,6 +13,10 @@ computes, from the mass matrix, bias and gravity terms and the muscle forces,
 the force on the platform joint for which the platform acceleration equals
 the prescribed one, whatever the body does (SPEC 7, option b):
 ``f = (a_p - [M^-1 (tau - C v + tau_g)]_p) / [M^-1]_pp``.
+
+Every leaf system supports scalar conversion (``TemplateSystem``), so the
+Diagram converts with ``ToAutoDiffXd()``: for gradients of the response with
+respect to the state (linearization, sensitivities).
 """
 
 from __future__ import annotations
@@ -20,7 +24,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import DiagramBuilder, LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, TrajectorySource
 
 from srs_drake.muscle.parameters import MuscleParameters
@@ -32,35 +38,83 @@ from srs_drake.musculoskeletal.plant import MusculoskeletalModel, add_model
 PLATFORM_JOINT = "platform_tx"
 
 
-class PrescribedPlatformForce(LeafSystem):
-    """Generalized force on the platform joint that imposes its acceleration (module doc)."""
+class _Scratch:
+    """A mutable holder for a scratch plant Context kept in a cache entry (one per
+    Context of the owning system, so the system itself holds no mutable state)."""
 
-    def __init__(self, plant, platform_velocity_index: int):
-        super().__init__()
-        self._plant = plant
-        self._context = plant.CreateDefaultContext()
-        self._p = int(platform_velocity_index)
-        nq, nv = plant.num_positions(), plant.num_velocities()
-        self._nq, self._nv = nq, nv
-        self._state = self.DeclareVectorInputPort("plant_state", nq + nv)
-        self._applied = self.DeclareVectorInputPort("applied_generalized_force", nv)
-        self._accel = self.DeclareVectorInputPort("platform_acceleration", 1)
-        self.DeclareVectorOutputPort("platform_generalized_force", nv, self._calc)
+    def __init__(self, context):
+        self.context = context
 
-    def _calc(self, context, output):
-        plant, ctx = self._plant, self._context
-        plant.SetPositionsAndVelocities(ctx, self._state.Eval(context))
-        M = plant.CalcMassMatrix(ctx)
-        rhs = (self._applied.Eval(context) + plant.CalcGravityGeneralizedForces(ctx)
-               - plant.CalcBiasTerm(ctx))
-        rhs_and_unit = np.zeros((self._nv, 2))
-        rhs_and_unit[:, 0] = rhs
-        rhs_and_unit[self._p, 1] = 1.0
-        free, unit = np.linalg.solve(M, rhs_and_unit).T
-        f = (self._accel.Eval(context)[0] - free[self._p]) / unit[self._p]
-        out = np.zeros(self._nv)
-        out[self._p] = f
-        output.SetFromVector(out)
+
+@TemplateSystem.define("PrescribedPlatformForce_")
+def PrescribedPlatformForce_(T):
+    class Impl(LeafSystem_[T]):
+        """Generalized force on the platform joint that imposes its acceleration (module
+        doc). Evaluates its own copy of the plant (of scalar type T) on a scratch
+        Context held in a cache entry."""
+
+        def _construct(self, plant, platform_velocity_index: int, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._plant_float = plant
+            self._plant = plant if T is float else plant.ToScalarType[T]()
+            self._p = int(platform_velocity_index)
+            nq, nv = plant.num_positions(), plant.num_velocities()
+            self._nq, self._nv = nq, nv
+            self._state = self.DeclareVectorInputPort("plant_state", nq + nv)
+            self._applied = self.DeclareVectorInputPort("applied_generalized_force", nv)
+            self._accel = self.DeclareVectorInputPort("platform_acceleration", 1)
+            self._scratch = self.DeclareCacheEntry(
+                "scratch plant context",
+                ValueProducer(allocate=lambda: AbstractValue.Make(
+                    _Scratch(self._plant.CreateDefaultContext())),
+                    calc=lambda context, value: None),
+                {self.nothing_ticket()})
+            self.DeclareVectorOutputPort("platform_generalized_force", nv, self._calc)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._plant_float, other._p, converter=converter)
+
+        def _calc(self, context, output):
+            plant = self._plant
+            ctx = self._scratch.get_mutable_cache_entry_value(context) \
+                .GetMutableValueOrThrow().context
+            plant.SetPositionsAndVelocities(ctx, self._state.Eval(context))
+            M = plant.CalcMassMatrix(ctx)
+            rhs = (self._applied.Eval(context) + plant.CalcGravityGeneralizedForces(ctx)
+                   - plant.CalcBiasTerm(ctx))
+            if T is float:
+                rhs_and_unit = np.zeros((self._nv, 2))
+                rhs_and_unit[:, 0] = rhs
+                rhs_and_unit[self._p, 1] = 1.0
+                free, unit = np.linalg.solve(M, rhs_and_unit).T
+            else:
+                unit_vector = np.zeros(self._nv)
+                unit_vector[self._p] = 1.0
+                M_inv = _inverse(M)  # numpy's solvers take floats only
+                free, unit = M_inv @ rhs, M_inv @ unit_vector
+            f = (self._accel.Eval(context)[0] - free[self._p]) / unit[self._p]
+            out = np.zeros(self._nv, dtype=object if T is not float else float)
+            out[:] = 0.0 * f
+            out[self._p] = f
+            output.SetFromVector(out)
+
+    return Impl
+
+
+def _inverse(M):
+    """Inverse of a small matrix of AutoDiffXd (or other scalars), by Gauss-Jordan
+    elimination without pivoting: ``M`` is a mass matrix, symmetric positive definite."""
+    n = M.shape[0]
+    A = np.concatenate([np.array(M, dtype=object), np.eye(n, dtype=object)], axis=1)
+    for i in range(n):
+        A[i] = A[i] / A[i, i]
+        for j in range(n):
+            if j != i:
+                A[j] = A[j] - A[j, i] * A[i]
+    return A[:, n:]
+
+
+PrescribedPlatformForce = PrescribedPlatformForce_[None]
 
 
 @dataclasses.dataclass

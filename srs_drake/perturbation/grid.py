@@ -48,7 +48,7 @@ def grid_rows(results) -> list[dict]:
             **{f"srs_share_of_force_change_{t}": v
                for t, v in s["srs_share_of_force_change"].items()},
             "ankle_stiffness_mgh": s["ankle_stiffness_mgh"],
-            "wall_seconds": s["wall_seconds"],
+            "integration_seconds": s["integration_seconds"],
             "integrator_steps": s["integrator_steps"],
         })
     return rows

@@ -90,7 +90,8 @@ def format_summary(summary: dict) -> str:
     lines.append(f"SRS share of muscle force: {share}; of its change: {change}")
     lines.append(f"ankle intrinsic stiffness: {summary['ankle_stiffness_Nm_per_rad']:.1f} N m/rad"
                  f" = {summary['ankle_stiffness_mgh']:.3f} mgh")
-    lines.append(f"simulated in {summary['wall_seconds']:.3f} s ({summary['integrator_steps']} "
+    lines.append(f"integrated in {summary['integration_seconds']:.3f} s "
+                 f"({summary['integrator_steps']} "
                  f"{summary['integrator']['scheme']} steps)")
     return "\n".join(lines)
 

@@ -40,7 +40,11 @@ from srs_drake.muscle.equilibrium import equilibrate
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.musculoskeletal.model_files import load_model_description
 from srs_drake.musculoskeletal.posture import ankle_axis_point
-from srs_drake.perturbation.baseline import BaselineActivations, solve_baseline_activations
+from srs_drake.perturbation.baseline import (
+    BaselineActivations,
+    check_no_push,
+    solve_baseline_activations,
+)
 from srs_drake.perturbation.diagram import PLATFORM_JOINT, build_perturbation_diagram
 from srs_drake.perturbation.platform import (
     DIRECTIONS,
@@ -73,6 +77,7 @@ class PerturbationOptions:
     sample_period: float = 1e-3
     srs_smoothing_width: float = 0.0
     exact_samples: bool = False  # stop at every sample instead of interpolating between steps
+    curve_set: str | None = None  # None: the model's (degroote2016 for the built-in models)
 
     def __post_init__(self) -> None:
         if self.direction not in DIRECTIONS:
@@ -112,9 +117,11 @@ class PerturbationResult:
     ankle_stiffness_nm_per_rad: float
     ankle_stiffness_mgh: float
     mgh: float
-    wall_seconds: float
+    integration_seconds: float  # Simulator.AdvanceTo calls only
+    total_seconds: float  # the whole simulate_perturbation call: build, baseline, post-processing
     steps: int
     integrator: dict
+    curve_set: str
 
     def index_at(self, t: float) -> int:
         return int(np.argmin(np.abs(self.time - t)))
@@ -129,11 +136,10 @@ class PerturbationResult:
 
 
 def muscle_parameters_for(model: str, options: PerturbationOptions) -> MuscleParameters:
-    base = load_model_description(model).muscle_parameters
-    return base.replace(
-        srs_gamma=base.srs_gamma if options.srs else 0.0,
-        tendon_stiffness=base.tendon_stiffness * options.tendon_stiffness_scale,
-        srs_smoothing_width=options.srs_smoothing_width)
+    """The model's muscles in the variant ``options`` asks for."""
+    return load_model_description(model).muscle_parameters.variant(
+        srs=options.srs, tendon_stiffness_scale=options.tendon_stiffness_scale,
+        srs_smoothing_width=options.srs_smoothing_width, curve_set=options.curve_set)
 
 
 def _platform_trajectory(options: PerturbationOptions):
@@ -166,8 +172,7 @@ def ankle_stiffness(params: MuscleParameters, activations, setup, posture) -> fl
     lMT0, R0, _, _ = posture_geometry(setup, posture)
     p = params
     F0 = mechanics.static_equilibrium(lMT0, activations, p)
-    lT0 = mechanics.tendon_length_from_force(F0, p)
-    lM0, _, _ = mechanics.fiber_geometry(lMT0, lT0, p)
+    lM0 = mechanics.geometry(F0, lMT0, p).fiber_length
     held = p.replace(srs_reference_fiber_length=lM0, onset_activation=activations)
     rotated = dict(posture)
     rotated[JOINTS["ankle"]] = posture[JOINTS["ankle"]] + STIFFNESS_ROTATION
@@ -198,6 +203,9 @@ def mgh_above_ankle(setup, posture) -> float:
 
 
 def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
+    """One forward simulation (module doc). ``CompressiveForceError`` if any muscle's
+    tendon force is negative at any sample (a muscle never pushes)."""
+    total_start = time.perf_counter()
     params = muscle_parameters_for(options.model, options)
     setup = build_perturbation_diagram(options.model, params, _platform_trajectory(options))
     model, plant, diagram = setup.model, setup.plant, setup.diagram
@@ -249,16 +257,19 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
         stops = (*[t for t in REPORT_TIMES if t < options.duration], options.duration)
     for stop in stops:
         simulator.AdvanceTo(stop)
-    wall = time.perf_counter() - start
+    integration = time.perf_counter() - start
     steps = integrator.get_num_steps_taken()
     result = _post_process(setup, context, options, baseline, posture, params,
                            np.array(times), np.array(states).T)
-    result.wall_seconds = wall
+    check_no_push(result.tendon_force, params.names, f"perturbation ({options.label()})",
+                  result.time)
+    result.integration_seconds = integration
     result.steps = steps
     result.ankle_stiffness_nm_per_rad = ankle_stiffness(params, baseline.activations, setup,
                                                         posture)
     result.mgh = mgh_above_ankle(setup, posture)
     result.ankle_stiffness_mgh = result.ankle_stiffness_nm_per_rad / result.mgh
+    result.total_seconds = time.perf_counter() - total_start
     return result
 
 
@@ -342,7 +353,8 @@ def _post_process(setup, context, options, baseline, posture, params, step_times
         muscle_names=params.names, tendon_force=comps["tendon"], srs_force_along=comps["srs"],
         active_force_along=comps["active"], passive_force_along=comps["passive"],
         baseline=baseline, posture=posture, ankle_stiffness_nm_per_rad=float("nan"),
-        ankle_stiffness_mgh=float("nan"), mgh=float("nan"), wall_seconds=float("nan"), steps=0,
+        ankle_stiffness_mgh=float("nan"), mgh=float("nan"), integration_seconds=float("nan"),
+        total_seconds=float("nan"), steps=0, curve_set=params.curve_set,
         integrator={"scheme": options.integrator, "target_accuracy": options.integrator_accuracy,
                     "max_step_s": options.max_step})
 
@@ -417,9 +429,15 @@ def summarize(result: PerturbationResult) -> dict:
         "baseline_activations": dict(zip(result.muscle_names,
                                          result.baseline.activations.tolist())),
         "baseline_solver": {"solver": result.baseline.solver, "status": result.baseline.status,
+                            "snopt": None if result.baseline.snopt is None
+                            else result.baseline.snopt.as_dict(),
                             "max_torque_residual_Nm": result.baseline.max_residual},
         "posture_deg": {c: math.degrees(v) for c, v in result.posture.items()},
+        "min_tendon_force_N": dict(zip(result.muscle_names,
+                                       result.tendon_force.min(axis=0).tolist())),
+        "curve_set": result.curve_set,
         "integrator": result.integrator,
         "integrator_steps": result.steps,
-        "wall_seconds": result.wall_seconds,
+        "integration_seconds": result.integration_seconds,
+        "total_seconds": result.total_seconds,
     }

@@ -1,0 +1,70 @@
+"""SNOPT through Drake, with the solver's own report: exit code and iteration counts.
+
+Drake's ``SnoptSolverDetails`` gives SNOPT's ``info`` (exit code) but not its
+iteration counts. SNOPT writes them to its print file ("No. of major
+iterations", "No. of iterations", the latter counting minor iterations);
+``solve`` asks for a print file in a temporary folder through Drake's
+``CommonSolverOption.kPrintFileName``, reads the counts, and deletes it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from pydrake.solvers import CommonSolverOption, SnoptSolver, SolverOptions
+
+_MAJOR = re.compile(r"No\. of major iterations\s+(\d+)")
+_MINOR = re.compile(r"No\. of iterations\s+(\d+)")
+_EXIT = re.compile(r"SNOPT[A-Z]? EXIT\s+(\d+)\s+--\s+(.*)")
+
+
+@dataclasses.dataclass(frozen=True)
+class SnoptReport:
+    """What SNOPT said about one solve."""
+
+    success: bool  # Drake's MathematicalProgramResult.is_success()
+    status: str  # Drake's SolutionResult name
+    exit_code: int  # SNOPT's INFO (1: optimality conditions satisfied)
+    exit_message: str  # SNOPT's EXIT line, e.g. "finished successfully"
+    major_iterations: int | None  # None if the print file did not say
+    minor_iterations: int | None
+    seconds: float  # wall time of the Solve call
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def solve(prog, guess: np.ndarray, settings: tuple = ()):
+    """Solve ``prog`` with SNOPT from ``guess``; ``settings`` are (name, value) SNOPT options.
+
+    Returns ``(MathematicalProgramResult, SnoptReport)``.
+    """
+    solver = SnoptSolver()
+    options = SolverOptions()
+    for key, value in settings:
+        options.SetOption(solver.solver_id(), key, value)
+    with tempfile.TemporaryDirectory(prefix="srs_drake_snopt_") as folder:
+        print_file = Path(folder) / "snopt.out"
+        options.SetOption(CommonSolverOption.kPrintFileName, str(print_file))
+        start = time.perf_counter()
+        result = solver.Solve(prog, guess, options)
+        seconds = time.perf_counter() - start
+        text = print_file.read_text(errors="replace") if print_file.exists() else ""
+    majors = _MAJOR.findall(text)
+    minors = _MINOR.findall(text)
+    exits = _EXIT.findall(text)
+    report = SnoptReport(
+        success=bool(result.is_success()),
+        status=result.get_solution_result().name,
+        exit_code=int(result.get_solver_details().info),
+        exit_message=exits[-1][1].strip() if exits else "",
+        major_iterations=int(majors[-1]) if majors else None,
+        minor_iterations=int(minors[-1]) if minors else None,
+        seconds=seconds,
+    )
+    return result, report

@@ -67,15 +67,107 @@ def test_platform_acceleration_is_prescribed(backward_srs):
     assert np.max(np.abs(r.platform["acceleration"])) > 4.0
 
 
-def test_results_converge_when_accuracy_is_halved(backward_srs):
-    o = backward_srs.options
-    finer = simulate_perturbation(PerturbationOptions(
-        direction=o.direction, srs=o.srs, integrator_accuracy=o.integrator_accuracy / 2))
+@pytest.fixture(scope="module")
+def backward_srs_tight():
+    return simulate_perturbation(PerturbationOptions(direction="backward", srs=True,
+                                                     integrator_accuracy=1e-6))
+
+
+def test_default_accuracy_converged_per_joint(backward_srs, backward_srs_tight):
+    """Against a run at accuracy 1e-6, every joint's angle change at 50 and 100 ms is
+    within 0.5 % or 0.002 deg (exact piecewise SRS law)."""
     for joint in ("ankle", "knee", "hip"):
-        a = backward_srs.angle_change_deg(joint, 0.1)
-        b = finer.angle_change_deg(joint, 0.1)
-        scale = max(abs(backward_srs.angle_change_deg(j, 0.1)) for j in ("ankle", "knee", "hip"))
-        assert abs(a - b) < 0.01 * scale, joint
+        for t in (0.05, 0.1):
+            a = backward_srs.angle_change_deg(joint, t)
+            b = backward_srs_tight.angle_change_deg(joint, t)
+            print(f"{joint} {t * 1e3:g} ms: 1e-3 {a:+.5f}, 1e-6 {b:+.5f} deg "
+                  f"({abs(a - b) / abs(b):.3%})")
+            assert abs(a - b) <= max(0.005 * abs(b), 0.002), (joint, t)
+
+
+def test_tight_accuracy_costs_less_than_ten_times_the_default(backward_srs,
+                                                               backward_srs_tight):
+    """Integration at 1e-6 within 10x the time of the default 1e-3 (a ratio measured in one
+    process, not a timing target)."""
+    ratio = backward_srs_tight.integration_seconds / backward_srs.integration_seconds
+    print(f"integration 1e-3: {backward_srs.integration_seconds:.3f} s "
+          f"({backward_srs.steps} steps); 1e-6: {backward_srs_tight.integration_seconds:.3f} s "
+          f"({backward_srs_tight.steps} steps); ratio {ratio:.1f}")
+    assert ratio < 10.0
+
+
+def test_smooth_srs_law_error_against_piecewise(backward_srs_tight):
+    """The smooth SRS law of the activation problem (width 1e-4) against the exact law in a
+    forward simulation (both at 1e-6): measured and bounded, for the record."""
+    smooth = simulate_perturbation(PerturbationOptions(
+        direction="backward", srs=True, integrator_accuracy=1e-6, srs_smoothing_width=1e-4))
+    worst = 0.0
+    for joint in ("ankle", "knee", "hip"):
+        a = smooth.angle_change_deg(joint, 0.1)
+        b = backward_srs_tight.angle_change_deg(joint, 0.1)
+        rel = abs(a - b) / abs(b)
+        worst = max(worst, rel)
+        print(f"{joint} 100 ms: smooth (w = 1e-4) {a:+.5f}, piecewise {b:+.5f} deg ({rel:.2%})")
+    assert 1e-4 < worst < 0.05
+
+
+def test_perturbation_diagram_converts_to_autodiff():
+    """ToAutoDiffXd() works, and the Jacobian of the time derivatives it gives matches
+    central differences of the float Diagram."""
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+    from srs_drake.perturbation.platform import RampAndHold
+
+    setup = build_perturbation_diagram("standing2d", None, RampAndHold().trajectory(0.1))
+    diagram = setup.diagram
+    ad = diagram.ToAutoDiffXd()
+    context = diagram.CreateDefaultContext()
+    posture = setup.model.description.meta["standing_posture"]["coordinates_rad"]
+    setup.plant.SetPositions(setup.plant.GetMyMutableContextFromRoot(context),
+                             setup.model.positions(posture))
+    setup.activation_source.get_mutable_source_value(
+        setup.activation_source.GetMyMutableContextFromRoot(context)).set_value(
+        np.full(9, 0.05))
+    x0 = context.get_continuous_state_vector().CopyToVector()
+    x0[-9:] = 0.1
+    context.SetTime(0.03)
+    context.SetContinuousState(x0)
+    xdot = diagram.EvalTimeDerivatives(context).CopyToVector()
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetTimeStateAndParametersFrom(context)
+    ad_context.SetContinuousState(InitializeAutoDiff(x0).ravel())
+    ad_xdot = ad.EvalTimeDerivatives(ad_context).CopyToVector()
+    np.testing.assert_allclose(ExtractValue(ad_xdot).ravel(), xdot, rtol=1e-12, atol=1e-9)
+    J = ExtractGradient(ad_xdot)
+    fd = np.zeros_like(J)
+    for i in range(x0.size):
+        e = np.zeros_like(x0)
+        e[i] = 1e-7
+        context.SetContinuousState(x0 + e)
+        up = diagram.EvalTimeDerivatives(context).CopyToVector()
+        context.SetContinuousState(x0 - e)
+        fd[:, i] = (up - diagram.EvalTimeDerivatives(context).CopyToVector()) / 2e-7
+    assert np.max(np.abs(J - fd)) < 1e-6 * np.max(np.abs(fd))
+
+
+def test_no_muscle_pushes_in_the_grid():
+    """No muscle has a negative tendon force at onset or at any sample of the 8 grid cells."""
+    from srs_drake.perturbation.grid import run_grid
+
+    for r in run_grid():
+        assert np.all(r.baseline.tendon_force >= 0.0), r.options.label()
+        assert r.tendon_force.min() >= 0.0, r.options.label()
+        summary = summarize(r)
+        assert min(summary["min_tendon_force_N"].values()) >= 0.0
+        assert summary["curve_set"] == "degroote2016"
+
+
+def test_a_pushing_muscle_is_an_error():
+    """With the printed 2016 curves a slack muscle would push: an error naming it, not a
+    number."""
+    with pytest.raises(ValueError, match="muscle 'glut_max_r'.*pushes"):
+        simulate_perturbation(PerturbationOptions(curve_set="degroote2016_printed",
+                                                  duration=0.01))
 
 
 def test_baseline_activations_balance_gravity_with_least_effort():

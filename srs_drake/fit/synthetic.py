@@ -55,7 +55,7 @@ def synthetic_trial(name: str = "synthetic-backward", model: str = "standing2d",
     direction = name.split("-", 1)[1]
     sim = simulate_perturbation(PerturbationOptions(
         direction=direction, srs=True, duration=duration, srs_smoothing_width=srs_smoothing_width,
-        exact_samples=True, integrator_accuracy=1e-6))
+        integrator_accuracy=1e-6))
     standing = load_model("standing2d")
     flex = tuple(JOINTS.values())  # ankle, knee, hip coordinates
     coords = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -46,7 +47,7 @@ class _Scratch:
         self.context = context
 
 
-@TemplateSystem.define("PrescribedPlatformForce_")
+@TemplateSystem.define("PrescribedPlatformForce_", T_list=(float, AutoDiffXd))
 def PrescribedPlatformForce_(T):
     class Impl(LeafSystem_[T]):
         """Generalized force on the platform joint that imposes its acceleration (module
@@ -102,8 +103,8 @@ def PrescribedPlatformForce_(T):
 
 
 def _inverse(M):
-    """Inverse of a small matrix of AutoDiffXd (or other scalars), by Gauss-Jordan
-    elimination without pivoting: ``M`` is a mass matrix, symmetric positive definite."""
+    """Inverse of a small AutoDiffXd matrix by Gauss-Jordan elimination without pivoting
+    (``M`` is a mass matrix, symmetric positive definite)."""
     n = M.shape[0]
     A = np.concatenate([np.array(M, dtype=object), np.eye(n, dtype=object)], axis=1)
     for i in range(n):

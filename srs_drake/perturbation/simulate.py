@@ -4,23 +4,21 @@ The model stands in its quiet-standing posture (``model.json``), the muscles
 in static equilibrium at the baseline activations, which stay constant; the
 SRS reference is captured there. At ``t = 0`` the platform starts to move.
 
-Integrator: Drake's third-order implicit Radau integrator (``radau3``) with
-error control at target accuracy 1e-3 and steps of at most 10 ms. The system
-is stiff: a slack muscle at its minimum activation has a tiny force-velocity
-damping, so its tendon-force dynamics have eigenvalues near -3e4 1/s
-(gluteus maximus at this posture), which confine an explicit method to
-steps near 0.07 ms (RK3 needed about 1350 steps for 100 ms). Radau3 takes
-about 20. Halving the accuracy setting changes the joint-angle changes at
-100 ms by far less than 1 % (``tests/test_perturbation.py``); against a
-1e-6 run they differ by 0.03 %.
+Integrator: Radau IIA of order 5 (``integrate``) at accuracy 1e-3, steps of
+at most 10 ms; the system is stiff (slack muscles at their minimum
+activation, SRS springs in series with the tendons). The SRS law is the exact
+piecewise one by default (``srs_smoothing_width = 0``): the integrator handles
+its kinks. Measured on the backward SRS cell over 100 ms
+(``tests/test_perturbation.py``): the angle changes at accuracy 1e-3 differ
+from a 1e-6 run by at most 0.02 % per joint, and the 1e-6 run takes about 4
+times as long. The smooth law of the activation problem (width 1e-4) would
+change the knee's angle change at 100 ms by 2.6 % and the ankle's by 0.5 %
+against the piecewise law (same test file).
 
-The states are recorded at every integrator step (the simulation stops at
-50 ms so that the report time is a step) and resampled at ``sample_period``
-by cubic Hermite interpolation with the time derivatives at the steps; with
-``exact_samples`` the simulation stops at every sample instead (slower, no
-interpolation: for trials whose kinematics are differentiated). The derived
-quantities (torques, COP, force components) are evaluated from the Diagram
-at each resampled state.
+The states are sampled every ``sample_period`` (and at the report times 50
+and 100 ms) from the integrator's continuous extension; the derived quantities
+(torques, COP, force components) are evaluated from the Diagram at each
+sample.
 """
 
 from __future__ import annotations
@@ -31,9 +29,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import EventStatus
-from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.equilibrium import equilibrate
@@ -46,6 +41,7 @@ from srs_drake.perturbation.baseline import (
     solve_baseline_activations,
 )
 from srs_drake.perturbation.diagram import PLATFORM_JOINT, build_perturbation_diagram
+from srs_drake.perturbation.integrate import RADAU5, integrate
 from srs_drake.perturbation.platform import (
     DIRECTIONS,
     RampAndHold,
@@ -71,12 +67,11 @@ class PerturbationOptions:
     duration: float = 0.1
     platform: str = "ramp"
     activations: tuple[float, ...] | None = None
-    integrator: str = "radau3"
+    integrator: str = RADAU5  # or a Drake integrator by its ResetIntegratorFromFlags name
     integrator_accuracy: float = 1e-3
     max_step: float = 1e-2
     sample_period: float = 1e-3
     srs_smoothing_width: float = 0.0
-    exact_samples: bool = False  # stop at every sample instead of interpolating between steps
     curve_set: str | None = None  # None: the model's (degroote2016 for the built-in models)
 
     def __post_init__(self) -> None:
@@ -236,35 +231,18 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
     muscle_context = setup.muscles.GetMyMutableContextFromRoot(context)
     equilibrate(setup.muscles, muscle_context, activation=baseline.activations,
                 mtu_length=lMT)
-    simulator = Simulator(diagram, context)
-    integrator = ResetIntegratorFromFlags(simulator, options.integrator, options.max_step)
-    integrator.set_target_accuracy(options.integrator_accuracy)
-    times, states = [], []
-
-    def record(ctx):
-        times.append(ctx.get_time())
-        states.append(ctx.get_continuous_state_vector().CopyToVector())
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(record)
-    start = time.perf_counter()
-    simulator.Initialize()
-    if options.exact_samples:
-        n = int(round(options.duration / options.sample_period))
-        stops = np.unique(np.r_[np.linspace(0.0, options.duration, n + 1)[1:],
-                                [t for t in REPORT_TIMES if t < options.duration]])
-    else:
-        stops = (*[t for t in REPORT_TIMES if t < options.duration], options.duration)
-    for stop in stops:
-        simulator.AdvanceTo(stop)
-    integration = time.perf_counter() - start
-    steps = integrator.get_num_steps_taken()
-    result = _post_process(setup, context, options, baseline, posture, params,
-                           np.array(times), np.array(states).T)
+    n = int(round(options.duration / options.sample_period))
+    grid = np.unique(np.concatenate([np.linspace(0.0, options.duration, n + 1),
+                                     [t for t in REPORT_TIMES if t <= options.duration]]))
+    run = integrate(diagram, context, options.duration, grid, options.integrator,
+                    options.integrator_accuracy, options.max_step)
+    result = _post_process(setup, context, options, baseline, posture, params, run.times,
+                           run.states)
+    result.integrator = run.report
     check_no_push(result.tendon_force, params.names, f"perturbation ({options.label()})",
                   result.time)
-    result.integration_seconds = integration
-    result.steps = steps
+    result.integration_seconds = run.seconds
+    result.steps = run.steps
     result.ankle_stiffness_nm_per_rad = ankle_stiffness(params, baseline.activations, setup,
                                                         posture)
     result.mgh = mgh_above_ankle(setup, posture)
@@ -273,34 +251,10 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
     return result
 
 
-def resample(setup, context, step_times, step_states, sample_period, duration):
-    """Cubic Hermite interpolation of the recorded states onto a uniform grid
-    (the report times included); returns ``(times, states)``."""
-    diagram = setup.diagram
-    keep = np.concatenate([[True], np.diff(step_times) > 1e-12])
-    t_steps, x_steps = step_times[keep], step_states[:, keep]
-    eval_context = diagram.CreateDefaultContext()
-    eval_context.SetTimeStateAndParametersFrom(context)
-    xdot = np.empty_like(x_steps)
-    for k, tk in enumerate(t_steps):
-        eval_context.SetTime(tk)
-        eval_context.SetContinuousState(x_steps[:, k])
-        xdot[:, k] = diagram.EvalTimeDerivatives(eval_context).CopyToVector()
-    n = int(round(duration / sample_period))
-    grid = np.unique(np.concatenate([np.linspace(0.0, duration, n + 1),
-                                     [t for t in REPORT_TIMES if t <= duration]]))
-    if t_steps.size < 2:
-        return grid, np.repeat(x_steps[:, :1], grid.size, axis=1)
-    spline = PiecewisePolynomial.CubicHermite(t_steps, x_steps, xdot)
-    return grid, np.column_stack([spline.value(t).ravel() for t in grid])
-
-
-def _post_process(setup, context, options, baseline, posture, params, step_times,
-                  step_states) -> PerturbationResult:
-    """Evaluate the Diagram at each resampled state: torques, COP, muscle force components."""
+def _post_process(setup, context, options, baseline, posture, params, t,
+                  Xall) -> PerturbationResult:
+    """Evaluate the Diagram at each sampled state: torques, COP, muscle force components."""
     model, plant, diagram = setup.model, setup.plant, setup.diagram
-    t, Xall = resample(setup, context, step_times, step_states, options.sample_period,
-                       options.duration)
     eval_context = diagram.CreateDefaultContext()
     eval_context.SetTimeStateAndParametersFrom(context)
     plant_ctx = plant.GetMyMutableContextFromRoot(eval_context)
@@ -355,8 +309,7 @@ def _post_process(setup, context, options, baseline, posture, params, step_times
         baseline=baseline, posture=posture, ankle_stiffness_nm_per_rad=float("nan"),
         ankle_stiffness_mgh=float("nan"), mgh=float("nan"), integration_seconds=float("nan"),
         total_seconds=float("nan"), steps=0, curve_set=params.curve_set,
-        integrator={"scheme": options.integrator, "target_accuracy": options.integrator_accuracy,
-                    "max_step_s": options.max_step})
+        integrator={})
 
 
 def force_shares(result: PerturbationResult, t: float) -> dict:

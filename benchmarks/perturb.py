@@ -82,7 +82,8 @@ def main() -> None:
     print(f"  SRS cell (backward, kT x1): {r_srs.integration_seconds:.3f} s, {r_srs.steps} "
           f"{r_srs.integrator['scheme']} steps at accuracy "
           f"{r_srs.integrator['target_accuracy']:g}")
-    print(f"  same without SRS:           {r_plain.integration_seconds:.3f} s, {r_plain.steps} steps "
+    print(f"  same without SRS:           {r_plain.integration_seconds:.3f} s, "
+          f"{r_plain.steps} steps "
           f"(ratio SRS / no SRS {r_srs.integration_seconds / r_plain.integration_seconds:.2f})")
     print(f"  vs OpenSim reference {OPENSIM_REFERENCE_S} s: "
           f"{r_srs.integration_seconds / OPENSIM_REFERENCE_S:.1f}x")

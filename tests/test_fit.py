@@ -184,7 +184,8 @@ def test_all_knots_newton_equals_the_knot_by_knot_march(problem, monkeypatch):
 
 def test_recovery_and_consistency(backward):
     """Consistency check, not an independent reference (the trial is made by the package's
-    own model): manufactured trial (forward simulation at known activations, SRS on): the SRS fit with
+    own model): manufactured trial (forward simulation at known activations, SRS on): the SRS
+    fit with
     w = 0 recovers the torques within 1 % RMS, and forward-simulating the muscles at the found
     activations along the optimized MTU lengths reproduces the collocation within 1 %."""
     outcome = run_fit(FitRequest(trial="synthetic-backward", weight=0.0))

@@ -105,7 +105,8 @@ def test_well_defined_as_activation_goes_to_zero(nine):
     for r in rates.values():
         np.testing.assert_array_equal(r, first)
     # And continuous just above a_min.
-    above = mechanics.explicit_dynamics(F, lMT, vMT, np.full(p.size, p.min_activation[0] * (1 + 1e-9)), p)
+    above = mechanics.explicit_dynamics(F, lMT, vMT,
+                                        np.full(p.size, p.min_activation[0] * (1 + 1e-9)), p)
     np.testing.assert_allclose(above.normalized_tendon_force_derivative, first, rtol=1e-6)
 
 

@@ -202,7 +202,8 @@ def test_baseline_activations_balance_gravity_with_least_effort():
             trial[free] += step * null[:, k]
             assert np.sum(trial ** 2) >= base.effort - 1e-12
     # A posture the muscles cannot hold within a tiny bound fails clearly.
-    with pytest.raises(ValueError, match="posture cannot be held .* activations in \\[0.01, 0.02\\]"):
+    with pytest.raises(ValueError,
+                       match="posture cannot be held .* activations in \\[0.01, 0.02\\]"):
         solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols], coords, upper=0.02)
 
 

@@ -1,23 +1,23 @@
 """Trade-off between torque tracking and effort: a sweep of weights and its corner.
 
-The activation problem is solved for log-spaced weights ``w`` (SPEC units,
-N^2 m^2 s), from the largest down, each solve warm-started by extrapolating
-the two previous solutions' activations and offsets along log w (a secant
-predictor). Each point is a reduced-space Levenberg-Marquardt solution (every
-constraint met to Newton's tolerance, the objective converged to a relative
-1e-4) with the status that solver reported; points that did not converge are
-kept in the table with their status but take no part in the pick. The picked
-point is then certified by SNOPT on the full DirectCollocation program. The curve of tracking error (mean RMSE
-over the coordinates, N m) against effort (sum of squared activations) is an
-L-shaped curve; the chosen solution is its point of highest curvature (SPEC 5):
-beyond it, less effort costs a large rise in tracking error. Curvature is
-measured in log-log coordinates, each axis scaled to the range the sweep
-covers (effort may change by a few percent while the error changes by
+The activation problem is solved for log-spaced weights ``w`` (SPEC units, N^2
+m^2 s), from the largest down, each solve warm-started by extrapolating the two
+previous solutions' activations and offsets along log w (a secant predictor).
+Each point is a reduced-space Levenberg-Marquardt solution (every constraint met
+to Newton's tolerance, the objective converged to a relative 1e-4) with the
+status that solver reported; points that did not converge are kept in the table
+with their status but take no part in the pick. The picked point is then
+certified by SNOPT on the full DirectCollocation program. The curve of tracking
+error (mean RMSE over the coordinates, N m) against effort (sum of squared
+activations) is an L-shaped curve; the chosen solution is its point of highest
+curvature (SPEC 5): beyond it, less effort costs a large rise in tracking error.
+Curvature is measured in log-log coordinates, each axis scaled to the range the
+sweep covers (effort may change by a few percent while the error changes by
 decades), as the signed Menger curvature (the inverse radius of the circle
-through three points) of each point with the nearest points at least 5 % of
-the curve's length before and after it, so that clusters of nearly equal
-solutions do not pass for corners; the corner bends toward the L's inside,
-so the largest positive value is picked.
+through three points) of each point with the nearest points at least 5 % of the
+curve's length before and after it, so that clusters of nearly equal solutions
+do not pass for corners; the corner bends toward the L's inside, so the largest
+positive value is picked.
 """
 
 from __future__ import annotations

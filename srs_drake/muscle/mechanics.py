@@ -75,10 +75,10 @@ class Geometry(NamedTuple):
     fiber_length: np.ndarray  # m
     cos_pennation: np.ndarray
     sin_pennation: np.ndarray
-    tendon_stiffness_over_kT: np.ndarray  # F~T + offset (floored) = fT'(lT~) / kT
-    dlT_dF: np.ndarray | None = None  # m
-    dalong_dF: np.ndarray | None = None  # d(lM cos a)/dF~T, m
-    dalong_dlMT: np.ndarray | None = None  # 1 or 0 (floor active)
+    tendon_force_offset_sum: np.ndarray  # F~T + offset (floored) = fT'(lT~) / kT
+    dlT_dF: np.ndarray | None = None  # noqa: N815 (m)
+    dalong_dF: np.ndarray | None = None  # noqa: N815 (d(lM cos a)/dF~T, m)
+    dalong_dlMT: np.ndarray | None = None  # noqa: N815 (1, or 0 where the floor acts)
     dcos_dalong: np.ndarray | None = None  # 1/m
     tendon_live: np.ndarray | None = None  # the log's floor inactive
 
@@ -225,7 +225,7 @@ def explicit_dynamics(normalized_tendon_force, mtu_length, mtu_velocity, activat
     vmax_l = p.max_contraction_velocity * p.optimal_fiber_length
     vM = vmax_l * curves.force_velocity_inverse(fv_used)
     vT = mtu_velocity - vM / cos_a
-    kq_l = p.tendon_stiffness * g.tendon_stiffness_over_kT / p.tendon_slack_length
+    kq_l = p.tendon_stiffness * g.tendon_force_offset_sum / p.tendon_slack_length
     dF = kq_l * vT
     sol = MuscleSolution(F, g.tendon_length, g.fiber_length, cos_a, g.sin_pennation,
                          el.active_force_length, el.passive_force, el.srs_force, fv, a_ce, vM,
@@ -299,7 +299,7 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
     g = geometry(F, np.asarray(mtu_length, dtype=float), p, slopes=True)
     el = fiber_elements(g.fiber_length, p, reference=reference,
                         onset=a if captured else None, slopes=True)
-    cos_a, q = g.cos_pennation, g.tendon_stiffness_over_kT
+    cos_a, q = g.cos_pennation, g.tendon_force_offset_sum
     vmax_l = p.max_contraction_velocity * p.optimal_fiber_length
 
     dvT_drate = p.tendon_slack_length / (p.tendon_stiffness * q)

@@ -27,8 +27,8 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder, LeafSystem_, ValueProducer
-from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, TrajectorySource
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.muscle.system import MuscleTendonUnits

@@ -118,8 +118,10 @@ def _add_fit(sub) -> None:
                        "the constant activations that best reproduce a trial's inverse-"
                        "dynamics torques, with a trade-off sweep over the effort weight.")
     p.add_argument("--trial", default="synthetic-backward",
-                   help="synthetic-forward, synthetic-backward, or a folder of OpenSim files "
-                   "(ID .sto, Muscle Analysis _Length.sto and _MomentArm_<coord>.sto)")
+                   help="synthetic-forward, synthetic-backward (made by the package's own "
+                   "model, SRS on), opensim-forward, opensim-backward (made by OpenSim 4.6, "
+                   "no SRS), or a folder of OpenSim files (ID .sto, Muscle Analysis "
+                   "_Length.sto and _MomentArm_<coord>.sto)")
     p.add_argument("--model", default="standing2d", help="standing2d, leg3d or a model folder")
     p.add_argument("--window", type=float, default=0.05, metavar="SECONDS",
                    help="window after the trial's start (default 0.05 s)")

@@ -76,7 +76,8 @@ def stretch_figure(result: StretchResult) -> Figure:
     pr = result.protocol
     fig.suptitle(
         f"Stretch test: {pr.muscle}, activation {pr.activation:g}, "
-        f"ramp {pr.ramp_duration * 1e3:g} ms then hold {pr.hold * 1e3:g} ms"
+        f"ramp {pr.ramp_duration * 1e3:g} ms then hold {pr.hold * 1e3:g} ms; curves "
+        f"{result.parameters.curve_set}"
     )
     return fig
 
@@ -98,6 +99,7 @@ def write_stretch_outputs(result: StretchResult, out_dir: Path, *, stem: str = "
     meta = {
         "protocol": dataclasses.asdict(result.protocol),
         "muscle_parameters": result.parameters.as_dict(),
+        "curve_set": result.parameters.curve_set,
         "columns": CSV_UNITS,
         "summary": summarize(result),
         "integrator": {"scheme": "runge_kutta3", "target_accuracy":

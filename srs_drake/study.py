@@ -1,10 +1,13 @@
 """``srs-drake study``: every analysis of the package, into one report.
 
 The stretch test (SPEC section 6) at activation 0.1 and at a low activation,
-the forward perturbation grid of the standing model (SPEC 4), and the
-torque-fit comparison of the activation problem (SPEC 5). Each
-analysis writes its own files into the output folder; the report
-``report.md`` embeds their figures and key numbers. Progress goes to stderr.
+the forward perturbation grid of the standing model (SPEC 4), the torque-fit
+comparison of the activation problem (SPEC 5) on synthetic and OpenSim-made
+trials, and the chain of the paper's figure 5 (fitted activations -> forward
+simulation -> joint-angle RMSE against the trial's kinematics). Each analysis
+writes its own files into the output folder; the report ``report.md`` embeds
+their figures and key numbers, and every sentence that draws a conclusion is
+computed from those numbers. Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from srs_drake import provenance
+from srs_drake.muscle.curves import CURVE_SETS, DEFAULT_CURVE_SET
 from srs_drake.stretch import StretchProtocol, run_stretch_protocol, summarize
 from srs_drake.stretch_output import write_stretch_outputs
 
@@ -101,7 +105,8 @@ def _perturbation_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
         f"posture ({angles}; center of mass {posture['com_anterior_of_ankle_m'] * 100:.1f} cm "
         "anterior of the ankle) at the least-effort baseline activations that balance gravity, "
         "held constant. At t = 0 the platform starts a 12 cm ramp-and-hold translation (peak "
-        "0.30 m/s, 0.45 g, 500 ms); the first 100 ms are simulated (Radau3).",
+        "0.30 m/s, 0.45 g, 500 ms); the first 100 ms are simulated (Radau IIA of order 5, "
+        "accuracy 1e-3, the exact piecewise SRS law).",
         "",
         f"![perturbation grid]({paths['png'].name})",
         "",
@@ -112,45 +117,152 @@ def _perturbation_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
         "for a 0.1 deg dorsiflexion with activations held, over m g h of the body above the "
         "ankle.",
         "",
+        f"No muscle pushes: the smallest tendon force at any sample of the {len(rows)} cells "
+        f"is {min(r['min_tendon_force_N'] for r in rows):.2f} N.",
+        "",
         f"Files: `{paths['md'].name}`, `{paths['json'].name}`, `{paths['png'].name}`.",
         "",
     ]
     return lines, rows
 
 
-def _torque_fit_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
+def _torque_fit_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], list[dict]]:
     from srs_drake.fit.run import FitRequest, run_fit, tradeoff_figure
-    from srs_drake.fit.table import table_markdown, write_comparison
+    from srs_drake.fit.table import conclusions, table_markdown, write_comparison
 
-    rows, paths = write_comparison(opts.out, progress=_progress)
+    rows, paths = write_comparison(opts.out, progress=_progress, outcomes=outcomes)
     _progress("torque fit: example trade-off curve")
     example = run_fit(FitRequest(trial="synthetic-backward"))
     provenance.save_figure(tradeoff_figure(example.tradeoff, example.trial.label),
                            opts.out / "tradeoff_example.png", dpi=120)
     c = example.consistency
+    failed = sum(1 for r in rows if r["status"] != "converged")
     lines = [
         "## Activation problem (torque fit)",
         "",
-        "Constant activations that best reproduce the inverse-dynamics torques of the "
-        "*synthetic* trials (forward simulations of standing2d above, SRS on, at its baseline "
-        "activations; labelled synthetic throughout), by direct collocation at 1 ms knots "
-        "with MTU lengths free within 0.5 mm (SPEC 5). Each model variant is fitted at the "
-        "trade-off pick (highest curvature of tracking error against effort over 20 weights) "
-        "and with no effort term (w = 0).",
+        "Constant activations that best reproduce a trial's joint torques, by direct "
+        "collocation at 1 ms knots with MTU lengths free within 0.5 mm and activations in "
+        "[0.01, 0.3] (SPEC 5). Two kinds of trial, each for a forward and a backward platform "
+        "translation of standing2d:",
+        "",
+        "- *synthetic-\\**: **synthetic (model-generated) torques**: the package's own "
+        "forward simulation (SRS on, smooth law of width 1e-4, tendon stiffness x1) at its "
+        "least-effort activations; its torques are the simulated muscles' generalized forces, "
+        "not inverse dynamics. Fitting them with the model that made them is a consistency "
+        "check.",
+        "- *opensim-\\**: made by OpenSim 4.6 (DeGrooteFregly2016 muscles, no SRS, OpenSim's "
+        "own curves and knee) at OpenSim's least-effort activations; torques are the OpenSim "
+        "model's muscle generalized forces, written with MTU lengths and moment arms by "
+        "OpenSim's tools. Data this package did not make.",
+        "",
+        "Each model variant is fitted at the trade-off pick (highest curvature of tracking "
+        "error against effort over 20 weights) and with no effort term (w = 0).",
         "",
         "![trade-off, synthetic backward trial, 50 ms](tradeoff_example.png)",
         "",
         table_markdown(rows),
         "",
-        "The model that made the trials (SRS, tendon stiffness x1) reproduces them; without SRS "
-        "the fit cannot follow the rapid torque rise. Consistency of the example fit: a forward "
-        "simulation of the muscles at its activations along its MTU lengths differs from the "
-        f"collocation by {c['torque_relative_rms']:.1e} (relative RMS) in torque.",
+        *conclusions(rows),
+        "",
+        f"Solver status: {len(rows) - failed} of {len(rows)} fits converged. Consistency of the "
+        "example fit: a forward simulation of the muscles at its activations along its MTU "
+        f"lengths differs from the collocation by {c['torque_relative_rms']:.1e} (relative "
+        "RMS) in torque.",
         "",
         f"Files: `{paths['md'].name}`, `{paths['json'].name}`.",
         "",
     ]
     return lines, rows
+
+
+def _chain_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], list[dict]]:
+    from srs_drake.fit.chain import chain_row, table_markdown
+    from srs_drake.fit.table import TRIALS, VARIANTS
+
+    rows, results = [], {}
+    for trial_name in TRIALS:
+        direction = trial_name.split("-", 1)[1]
+        for srs, k in VARIANTS:
+            outcome = outcomes[(trial_name, 0.1, srs, k, False)]
+            for source, act in (("fit (100 ms pick)", outcome.solution.activations),
+                                ("least effort", None)):
+                _progress(f"figure-5 chain: {trial_name}, {'SRS' if srs else 'no SRS'}, "
+                          f"kT x{k:g}, {source}")
+                row, result = chain_row(outcome.trial, direction, srs, k, act, source)
+                rows.append(row)
+                results[(trial_name, srs, k, source)] = (outcome.trial, result)
+    figure = _chain_figure(results)
+    provenance.save_figure(figure, opts.out / "fit_chain.png", dpi=110)
+    provenance.write_text(opts.out / "fit_chain.md", table_markdown(rows) + "\n")
+    provenance.write_json(opts.out / "fit_chain.json", {
+        "rows": rows, "versions": provenance.versions(), "command": provenance.command_line()})
+    best = {}
+    for r in rows:
+        key = (r["trial"], r["activations_from"])
+        if key not in best or r["rmse_mean_deg_0.1"] < best[key]["rmse_mean_deg_0.1"]:
+            best[key] = r
+    summary = []
+    for (trial, source), r in sorted(best.items()):
+        summary.append(f"- {trial}, {source}: smallest mean angle RMSE over 100 ms "
+                       f"{r['rmse_mean_deg_0.1']:.3f} deg, by the "
+                       f"{'SRS' if r['srs'] else 'no-SRS'} model with kT "
+                       f"x{r['tendon_stiffness_scale']:g}.")
+    lines = [
+        "## From fitted activations to motion (figure 5 chain)",
+        "",
+        "For each trial and model variant, the activations fitted to the trial's torques "
+        "over 100 ms (trade-off pick) drive a forward simulation of the standing model in "
+        "the trial's platform direction; its joint angles are compared with the trial's own "
+        "kinematics (RMSE over the first 50 and 100 ms). Beside each, the same variant at its "
+        "least-effort baseline activations. The simulations use the fit's smooth SRS law "
+        "(width 1e-4).",
+        "",
+        "![fitted activations to motion](fit_chain.png)",
+        "",
+        table_markdown(rows),
+        "",
+        *summary,
+        "",
+        "Files: `fit_chain.md`, `fit_chain.json`, `fit_chain.png`.",
+        "",
+    ]
+    return lines, rows
+
+
+def _chain_figure(results: dict):
+    import math
+
+    from matplotlib.figure import Figure
+
+    from srs_drake.perturbation.simulate import JOINTS
+
+    trials = list(dict.fromkeys(key[0] for key in results))
+    fig = Figure(figsize=(12, 2.6 * len(trials)), layout="constrained")
+    axes = fig.subplots(len(trials), 3, squeeze=False)
+    colors = {(False, 1.0): "tab:gray", (False, 2.0): "tab:brown", (True, 1.0): "tab:red",
+              (True, 2.0): "tab:orange"}
+    for (name, srs, k, source), (trial, result) in results.items():
+        row = trials.index(name)
+        for col, (short, coordinate) in enumerate(JOINTS.items()):
+            ax = axes[row, col]
+            if srs is False and k == 1.0 and source.startswith("fit"):
+                ax.plot((trial.time - trial.time[0]) * 1e3,
+                        [math.degrees(v - trial.kinematics[coordinate][0])
+                         for v in trial.kinematics[coordinate]], "k-", lw=2.2, label="trial")
+            ax.plot(result.time * 1e3, [math.degrees(v - result.angles[short][0])
+                                        for v in result.angles[short]],
+                    color=colors[(srs, k)], ls="-" if source.startswith("fit") else ":",
+                    label=f"{'SRS' if srs else 'no SRS'} x{k:g}, {source}")
+            ax.set_title(f"{name}: {short}", fontsize=9)
+            ax.grid(True, lw=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time since onset [ms]")
+    for row in axes:
+        row[0].set_ylabel("angle change [deg]")
+    axes[0, 0].legend(fontsize=6, ncol=2)
+    fig.suptitle("Joint angles: trial kinematics (black) and forward simulations from fitted "
+                 "(solid) and least-effort (dotted) activations")
+    return fig
 
 
 def run_study(opts: StudyOptions) -> Path:
@@ -160,7 +272,9 @@ def run_study(opts: StudyOptions) -> Path:
     start = time.perf_counter()
     stretch_lines, stretch_numbers = _stretch_section(opts)
     perturb_lines, perturb_rows = _perturbation_section(opts)
-    fit_lines, fit_rows = _torque_fit_section(opts)
+    outcomes: dict = {}
+    fit_lines, fit_rows = _torque_fit_section(opts, outcomes)
+    chain_lines, chain_rows = _chain_section(opts, outcomes)
     v = provenance.versions()
     lines = [
         "# srs-drake study report",
@@ -169,16 +283,22 @@ def run_study(opts: StudyOptions) -> Path:
         f"Python {v['python']} ({v['platform']}).",
         f"Command: `{provenance.command_line()}`.",
         "",
+        f"Muscle curves: `{DEFAULT_CURVE_SET}` ({CURVE_SETS[DEFAULT_CURVE_SET].description}; "
+        "SPEC 2.1). A muscle never pushes: every tendon force reported here is >= 0.",
+        "",
         *stretch_lines,
         *perturb_lines,
         *fit_lines,
+        *chain_lines,
         f"Total wall time: {time.perf_counter() - start:.1f} s.",
         "",
     ]
     report = provenance.write_text(out / "report.md", "\n".join(lines))
     provenance.write_json(out / "study.json", {"stretch": stretch_numbers,
                                                "perturbation": perturb_rows,
-                                               "torque_fit": fit_rows, "versions": v,
+                                               "torque_fit": fit_rows,
+                                               "fit_chain": chain_rows,
+                                               "curve_set": DEFAULT_CURVE_SET, "versions": v,
                                                "command": provenance.command_line()})
     _progress(f"wrote {report}")
     return report

@@ -223,9 +223,12 @@ def test_failed_solve_is_an_error(problem):
     stopped = problem.solve(0.01, certify=False, max_iterations=1,
                             start=(np.full(problem.N, 0.2), np.zeros(problem.N)))
     assert stopped.status == "iteration_limit" and not stopped.converged
-    with pytest.raises(FitError, match="stopped without converging .*iteration_limit"):
-        problem.solve(0.01, max_iterations=1, start=(np.full(problem.N, 0.2),
-                                                      np.zeros(problem.N)))
+    # Certified, SNOPT judges; the reduced solver's own status stays on record.
+    judged = problem.solve(0.01, max_iterations=1, start=(np.full(problem.N, 0.2),
+                                                          np.zeros(problem.N)))
+    assert judged.reduced_status == "iteration_limit"
+    assert judged.status == "converged" and judged.snopt.success
+    assert judged.solver_report()["reduced_space"]["status"] == "iteration_limit"
 
 
 def test_tradeoff_reports_a_failed_point(tmp_path, monkeypatch):

@@ -7,7 +7,8 @@ compliant tendon, OpenSim's own translating knee, foot welded to the platform,
 legs doubled), its own least-effort static activations at the package's posture,
 and no-SRS forward and backward translations integrated by OpenSim's Manager.
 
-The OpenSim-made trials (``fixtures/opensim_standing/trial_*``) are that
+The OpenSim-made trials (``srs_drake/data/opensim_standing_trials``, built-in trials
+``opensim-backward`` and ``opensim-forward``) are that
 simulation's MUSCLE generalized forces, MTU lengths and moment arms, written by
 OpenSim's own tools: a trial the package's fit did not make, so fitting it is not
 circular.
@@ -130,7 +131,7 @@ def opensim_fits():
     out = {}
     for d in ("backward", "forward"):
         for srs in (False, True):
-            out[(d, srs)] = run_fit(FitRequest(trial=str(REF_DIR / f"trial_{d}"),
+            out[(d, srs)] = run_fit(FitRequest(trial=f"opensim-{d}",
                                                model="standing2d", window=0.1, srs=srs,
                                                weight=0.0, check_consistency=False))
     return out
@@ -143,6 +144,7 @@ def test_no_srs_fit_recovers_opensim_activations(ref, opensim_fits, direction):
     fit = opensim_fits[(direction, False)]
     assert fit.solution.converged and fit.solution.snopt.success
     true = ref["baseline"]["activations"]
+    assert fit.trial.meta["true_activations"] == pytest.approx(true)
     found = dict(zip(fit.trial.muscles, fit.solution.activations))
     for m, a in true.items():
         print(f"{direction} {m}: fitted {found[m]:.4f}, OpenSim {a:.4f}")

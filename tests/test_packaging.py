@@ -28,3 +28,13 @@ def test_builtin_models_resolve():
         d = builtin_model_dir(name)
         for f in ("model.sdf", "model.json", "muscles.json"):
             assert (d / f).is_file()
+
+
+def test_opensim_made_trials_are_installed():
+    from srs_drake.fit.run import OPENSIM_TRIALS, opensim_trial_activations, opensim_trial_folder
+
+    for name in OPENSIM_TRIALS:
+        folder = opensim_trial_folder(name)
+        assert (folder / "id.sto").is_file() and (folder / "ik.mot").is_file()
+        assert len(list(folder.glob("*_MomentArm_*.sto"))) == 3
+    assert len(opensim_trial_activations()) == 9

@@ -103,8 +103,8 @@ class FitOptions:
 class FitSolution:
     """One solution of the activation problem, with what each solver reported.
 
-    ``status`` is ``"converged"`` only when the reduced-space solver converged and,
-    where the point was certified, SNOPT reported success. ``reduced_*`` describe
+    ``status`` is ``"converged"`` when the point was certified and SNOPT reported
+    success, or, for an uncertified point, when the reduced-space solver converged. ``reduced_*`` describe
     the reduced-space Levenberg-Marquardt solve (``condensed``); ``snopt`` is the
     certification's report (``snopt.SnoptReport``: exit code, major and minor
     iterations), None for an uncertified point. ``solve_seconds`` covers this
@@ -378,8 +378,9 @@ class ActivationProblem:
         ``certify=False`` that last step is skipped (the point satisfies every
         constraint to Newton's tolerance by construction; a trade-off sweep certifies
         the solution it picks). ``tolerance``: the reduced solver's stop, on the
-        relative decrease of the objective its model predicts. The returned status
-        says whether it converged; ``certify`` raises ``FitError`` when SNOPT fails.
+        relative decrease of the objective its model predicts. Uncertified, the returned
+        status is the reduced solver's; certified, it is ``converged`` when SNOPT reports
+        success (``FitError`` otherwise), the reduced solver's status kept beside it.
         """
         start_time = time.perf_counter()
         self._set_weight(weight)
@@ -396,10 +397,8 @@ class ActivationProblem:
         solution = self._reduced_solution(weight, reduced, reduced_seconds)
         if not certify:
             return solution
-        if not solution.converged:
-            raise FitError(f"the reduced-space solver stopped without converging "
-                           f"({reduced.status} after {reduced.iterations} iterations) for "
-                           f"weight {weight:g} on trial {self.trial.label}")
+        # SNOPT is the judge: a reduced solve that stopped at its iteration limit (a
+        # flat valley at w = 0) still hands SNOPT a feasible point; both statuses are kept.
         return self.certify(solution)
 
     def certify(self, solution: FitSolution) -> FitSolution:

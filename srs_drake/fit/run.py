@@ -49,7 +49,40 @@ def fit_coordinates(description: ModelDescription) -> tuple[str, ...]:
     return tuple(c for c in description.free_coordinates if c != "platform_tx")
 
 
+OPENSIM_TRIALS = {"opensim-backward": "backward", "opensim-forward": "forward"}
+"""Built-in trials made by OpenSim 4.6 (no SRS) for the standing2d model; see
+``srs_drake/data/opensim_standing_trials/README.md``."""
+
+
+def opensim_trial_folder(name: str) -> Path:
+    """The folder of a built-in OpenSim-made trial (``OPENSIM_TRIALS``)."""
+    from importlib.resources import files
+
+    return Path(str(files("srs_drake") / "data" / "opensim_standing_trials"
+                    / OPENSIM_TRIALS[name]))
+
+
+def opensim_trial_activations() -> dict[str, float]:
+    """The activations OpenSim's model held in the built-in OpenSim-made trials."""
+    import json
+
+    path = opensim_trial_folder("opensim-backward").parent / "activations.json"
+    return json.loads(path.read_text())["activations"]
+
+
 def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
+    if request.trial in OPENSIM_TRIALS:
+        if description.name != "standing2d":
+            raise ValueError(f"the OpenSim-made trials are of the standing2d model, not "
+                             f"{description.name!r}")
+        coords = fit_coordinates(description)
+        trial = load_opensim_trial(opensim_trial_folder(request.trial),
+                                   description.muscle_names, coords)
+        trial.name = f"{request.trial} (OpenSim 4.6, no SRS)"
+        trial.meta["true_activations"] = opensim_trial_activations()
+        trial.meta["direction"] = OPENSIM_TRIALS[request.trial]
+        trial.meta["torque_label"] = "OpenSim model's muscle torques (OpenSim-made trial)"
+        return trial
     if request.trial in TRIAL_NAMES:
         if description.name not in ("standing2d", "leg3d"):
             raise ValueError(f"synthetic trials exist for the built-in models, not "
@@ -102,6 +135,7 @@ def summary(outcome: FitOutcome) -> dict:
         "trial": trial.label,
         "synthetic": trial.synthetic,
         "trial_description": trial.description,
+        "trial_torques": trial.torque_label,
         "model": outcome.request.model,
         "request": dataclasses.asdict(outcome.request),
         "rmse_nm": rmse,
@@ -155,7 +189,7 @@ def fit_figure(outcome: FitOutcome) -> Figure:
     axes = np.atleast_1d(fig.subplots(1, K))
     for k, (ax, c) in enumerate(zip(axes, trial.coordinates)):
         t = (s.times - s.times[0]) * 1e3
-        ax.plot(t, s.id_torques[:, k], "k-", label="inverse dynamics")
+        ax.plot(t, s.id_torques[:, k], "k-", label=trial.torque_label)
         ax.plot(t, s.torques[:, k], "r--", label="muscles (fit)")
         ax.set_title(f"{c} (RMSE {s.rmse[k]:.3f} N m)", fontsize=9)
         ax.set_xlabel("time [ms]")
@@ -163,7 +197,8 @@ def fit_figure(outcome: FitOutcome) -> Figure:
     axes[0].set_ylabel("joint torque [N m]")
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{trial.label}: {'SRS' if outcome.request.srs else 'no SRS'}, kT "
-                 f"x{outcome.request.tendon_stiffness_scale:g}, w = {s.weight:.3g}")
+                 f"x{outcome.request.tendon_stiffness_scale:g}, w = {s.weight:.3g}; curves "
+                 f"{outcome.problem.p.curve_set}")
     return fig
 
 

@@ -1,9 +1,13 @@
-"""The torque-fit comparison of SPEC 5 on the synthetic trials.
+"""The torque-fit comparison of SPEC 5.
 
-For the synthetic forward and backward trials of standing2d and windows of 50
-and 100 ms: models without and with SRS, with standard and doubled tendon
-stiffness, each at the trade-off pick and with no effort term (w = 0);
-per-coordinate torque RMSE between ID and simulated torques.
+Trials of standing2d, forward and backward platform translations: the
+synthetic ones (made by the package's own model, SRS on; their torques are
+model-generated) and the OpenSim-made ones (OpenSim 4.6, no SRS; their torques
+are the OpenSim model's muscle torques). For windows of 50 and 100 ms: models
+without and with SRS, with standard and doubled tendon stiffness, each at the
+trade-off pick and with no effort term (w = 0); per-coordinate torque RMSE
+between the trial's and the fitted torques. Fitting both kinds shows whether
+the method tells the two muscle models apart in both directions.
 """
 
 from __future__ import annotations
@@ -17,13 +21,15 @@ import numpy as np
 from srs_drake import provenance
 from srs_drake.fit.run import FitRequest, run_fit
 
-TRIALS = ("synthetic-forward", "synthetic-backward")
+TRIALS = ("synthetic-forward", "synthetic-backward", "opensim-forward", "opensim-backward")
 WINDOWS = (0.05, 0.1)
 VARIANTS = [(srs, k) for srs in (False, True) for k in (1.0, 2.0)]
 
 
-def comparison(model: str = "standing2d", trials=TRIALS, windows=WINDOWS, progress=None
-               ) -> list[dict]:
+def comparison(model: str = "standing2d", trials=TRIALS, windows=WINDOWS, progress=None,
+               outcomes: dict | None = None) -> list[dict]:
+    """The table's rows; ``outcomes``, if given, receives every fit by
+    ``(trial, window, srs, tendon_stiffness_scale, w_is_zero)``."""
     rows = []
     for trial, window, (srs, k), zero in itertools.product(trials, windows, VARIANTS,
                                                           (False, True)):
@@ -34,13 +40,17 @@ def comparison(model: str = "standing2d", trials=TRIALS, windows=WINDOWS, progre
                                      tendon_stiffness_scale=k, weight=0.0 if zero else None,
                                      check_consistency=False))
         s = outcome.solution
+        if outcomes is not None:
+            outcomes[(trial, window, srs, k, zero)] = outcome
         rows.append({
-            "trial": trial, "window_s": window, "srs": srs, "tendon_stiffness_scale": k,
+            "trial": trial, "torques": outcome.trial.torque_label, "window_s": window,
+            "srs": srs, "tendon_stiffness_scale": k,
             "weight": s.weight, "picked": not zero,
             **{f"rmse_{c}_Nm": float(v) for c, v in zip(outcome.trial.coordinates, s.rmse)},
             "rmse_mean_Nm": float(np.mean(s.rmse)),
             "mean_activation": float(np.mean(s.activations)),
             "status": s.status, "solve_seconds": s.solve_seconds,
+            "curve_set": outcome.problem.p.curve_set,
             "sweep_seconds": outcome.tradeoff.sweep_seconds if outcome.tradeoff else None,
             "min_tendon_force_N": float(s.min_tendon_force.min()),
         })
@@ -52,6 +62,8 @@ def table_markdown(rows: list[dict]) -> str:
     head = ("| trial | window [ms] | SRS | kT | weight | " + " | ".join(
         f"RMSE {c} [N m]" for c in coords) + " | mean RMSE [N m] | mean activation |")
     lines = [head, "|" + "---|" * (7 + len(coords))]
+    rows = sorted(rows, key=lambda r: (r["trial"], r["window_s"], not r["picked"], r["srs"],
+                                       r["tendon_stiffness_scale"]))
     for r in rows:
         w = f"{r['weight']:.3g} (pick)" if r["picked"] else "0"
         lines.append(
@@ -62,9 +74,47 @@ def table_markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_comparison(out_dir: Path, progress=None, **kwargs) -> tuple[list[dict], dict]:
+def best_variants(rows: list[dict]) -> list[dict]:
+    """Per trial, window and effort setting, the variant with the lowest mean RMSE."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((r["trial"], r["window_s"], r["picked"]), []).append(r)
+    out = []
+    for (trial, window, picked), group in groups.items():
+        best = min(group, key=lambda r: r["rmse_mean_Nm"])
+        plain = [r for r in group if not r["srs"]]
+        srs = [r for r in group if r["srs"]]
+        out.append({"trial": trial, "window_s": window, "picked": picked,
+                    "best_srs": best["srs"], "best_kT": best["tendon_stiffness_scale"],
+                    "best_rmse_Nm": best["rmse_mean_Nm"],
+                    "best_no_srs_rmse_Nm": min(r["rmse_mean_Nm"] for r in plain),
+                    "best_srs_rmse_Nm": min(r["rmse_mean_Nm"] for r in srs)})
+    return out
+
+
+def conclusions(rows: list[dict]) -> list[str]:
+    """Sentences computed from the table: which model fits which kind of trial best."""
+    best = best_variants(rows)
+    lines = []
+    for kind, made_with_srs in (("synthetic", True), ("opensim", False)):
+        cases = [b for b in best if b["trial"].startswith(kind)]
+        if not cases:
+            continue
+        right = [b for b in cases if b["best_srs"] == made_with_srs]
+        ratio = [b["best_srs_rmse_Nm"] / max(b["best_no_srs_rmse_Nm"], 1e-12) for b in cases]
+        made = "the package's SRS model" if made_with_srs else "OpenSim's no-SRS muscles"
+        lines.append(
+            f"Trials made by {made} ({kind}-*): the best-fitting variant "
+            f"{'has' if made_with_srs else 'lacks'} SRS in {len(right)} of {len(cases)} "
+            f"trial/window/effort cases; the best SRS fit's mean RMSE is "
+            f"{min(ratio):.2g}-{max(ratio):.2g} times the best no-SRS fit's.")
+    return lines
+
+
+def write_comparison(out_dir: Path, progress=None, outcomes: dict | None = None,
+                     **kwargs) -> tuple[list[dict], dict]:
     out_dir = Path(out_dir)
-    rows = comparison(progress=progress, **kwargs)
+    rows = comparison(progress=progress, outcomes=outcomes, **kwargs)
     paths = {"md": out_dir / "torque_fit.md", "json": out_dir / "torque_fit.json"}
     provenance.write_text(paths["md"], table_markdown(rows) + "\n")
     provenance.write_json(paths["json"], {"rows": rows, "versions": provenance.versions(),

@@ -65,6 +65,13 @@ class Trial:
     def label(self) -> str:
         return f"{self.name} (synthetic)" if self.synthetic else self.name
 
+    @property
+    def torque_label(self) -> str:
+        """What the trial's torques are, for figures and tables."""
+        if self.synthetic:
+            return "synthetic (model-generated) torques"
+        return self.meta.get("torque_label", "inverse dynamics")
+
     def select(self, muscles: Sequence[str] | None = None,
                coordinates: Sequence[str] | None = None) -> Trial:
         """The trial restricted to some muscles and coordinates (in the order given)."""

@@ -48,6 +48,9 @@ def grid_rows(results) -> list[dict]:
             **{f"srs_share_of_force_change_{t}": v
                for t, v in s["srs_share_of_force_change"].items()},
             "ankle_stiffness_mgh": s["ankle_stiffness_mgh"],
+            "baseline_activations": s["baseline_activations"],
+            "min_tendon_force_N": min(s["min_tendon_force_N"].values()),
+            "curve_set": s["curve_set"],
             "integration_seconds": s["integration_seconds"],
             "integrator_steps": s["integrator_steps"],
         })
@@ -76,7 +79,8 @@ def grid_figure(results) -> Figure:
     for ax in axes[1]:
         ax.set_xlabel("time since onset [ms]")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("Joint-angle changes after platform onset (standing2d, baseline activations "
+    fig.suptitle(f"Joint-angle changes after platform onset (standing2d, curves "
+                 f"{results[0].curve_set}, baseline activations "
                  "held)")
     return fig
 

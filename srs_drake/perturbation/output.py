@@ -58,7 +58,7 @@ def perturbation_figure(result: PerturbationResult) -> Figure:
     for a in ax.flat:
         a.grid(True, lw=0.3)
         a.axvline(50, color="0.6", lw=0.6, ls=":")
-    fig.suptitle(f"Perturbed standing: {result.options.label()}")
+    fig.suptitle(f"Perturbed standing: {result.options.label()}; curves {result.curve_set}")
     return fig
 
 

@@ -14,8 +14,8 @@ independently in OpenSim and writes to ``tests/fixtures/opensim_standing/``:
     translation, every 1 ms over 0..0.1 s: joint angles, the muscles' tendon
     forces, activations, fiber and MTU lengths, moment arms about the three
     joints and the muscle generalized forces.
-``trial_backward/``, ``trial_forward/``
-    The same simulations as trial files in OpenSim's own formats, for a fit
+``srs_drake/data/opensim_standing_trials/backward/``, ``.../forward/``
+    (installed with the package: the study fits them) The same simulations as trial files in OpenSim's own formats, for a fit
     whose data the package did not make: ``ik.mot`` (the coordinates, in
     degrees; the ``Kinematics`` analysis of ``AnalyzeTool``), ``id.sto`` (the
     model's muscle generalized forces as Inverse Dynamics columns
@@ -73,6 +73,7 @@ from srs_drake.perturbation.platform import RampAndHold
 
 REPO = Path(__file__).resolve().parents[2]
 OUT_DIR = REPO / "tests" / "fixtures" / "opensim_standing"
+TRIALS_DIR = REPO / "srs_drake" / "data" / "opensim_standing_trials"
 PACKAGE_MODEL = REPO / "models" / "standing2d"
 DEFAULT_MODELS_DIR = REPO.parent / "shared" / "models"
 MODEL_FILE = "gait10dof18musc.osim"
@@ -855,8 +856,9 @@ def main() -> None:
         reference = make_reference(source, muscles, posture, base, check, results,
                                    platform_errors, trial_checks)
         (work / "reference.json").write_text(json.dumps(rounded(reference), indent=1) + "\n")
+        TRIALS_DIR.mkdir(parents=True, exist_ok=True)
         for d in DIRECTIONS:
-            final = OUT_DIR / f"trial_{d}"
+            final = TRIALS_DIR / d
             staged = work / f"trial_{d}_final"
             staged.mkdir()
             for name in TRIAL_FILES:
@@ -864,6 +866,14 @@ def main() -> None:
             if final.exists():
                 shutil.rmtree(final)
             os.replace(staged, final)
+        truth = {"description": "OpenSim 4.6 least-effort static activations of the model "
+                 "that made these trials (constant over each trial)",
+                 "script": "tests/reference/make_opensim_standing_reference.py",
+                 "opensim_version": osim.GetVersionAndDate(),
+                 "activations": rounded(dict(zip(names, base["activations"].tolist())))}
+        staged_truth = work / "activations.json"
+        staged_truth.write_text(json.dumps(truth, indent=1) + "\n")
+        os.replace(staged_truth, TRIALS_DIR / "activations.json")
         os.replace(work / "reference.json", OUT_DIR / "reference.json")
     finally:
         os.chdir(cwd)
@@ -872,7 +882,7 @@ def main() -> None:
     for d in DIRECTIONS:
         print(f"{d}: angle changes [deg] {rounded(angle_changes(results[d]))}, "
               f"{results[d]['steps']} states recorded")
-    print(f"wrote {OUT_DIR / 'reference.json'} and trial_backward/, trial_forward/ "
+    print(f"wrote {OUT_DIR / 'reference.json'} and {TRIALS_DIR}/backward, forward "
           f"({time.perf_counter() - start:.0f} s)")
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Sequence
 
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -172,12 +171,6 @@ class StretchTest:
         l1 = lMT0 + stretch_velocity * T
         return PiecewisePolynomial.FirstOrderHold(times, np.array([[lMT0, l1, l1]]))
 
-    def initial_mtu_length(self) -> float:
-        """MTU length with the fiber at its optimal length in static equilibrium."""
-        p = self.parameters
-        return float(mtu_length_for_fiber_length(p.optimal_fiber_length, self.protocol.activation,
-                                                 p)[0])
-
     def run(self, srs: bool, speed: float) -> StretchRun:
         p = self.parameters.replace(srs_gamma=self.parameters.srs_gamma if srs else 0.0)
         lMT0 = float(mtu_length_for_fiber_length(p.optimal_fiber_length, self.protocol.activation,
@@ -258,9 +251,3 @@ def summarize(result: StretchResult) -> list[dict]:
     return rows
 
 
-def srs_cases_label(srs: bool) -> str:
-    return "with SRS" if srs else "without SRS"
-
-
-def parse_speeds(values: Sequence[float] | None) -> tuple[float, ...]:
-    return tuple(values) if values else StretchProtocol.speeds

@@ -27,8 +27,6 @@ def test_piecewise_law():
     d = srs.SRS_DELTA
     x = np.array([-0.01, -1e-9, 0.0, 0.3 * d, d, 2 * d])
     np.testing.assert_array_equal(srs.srs_stretch_piecewise(x, d), [0, 0, 0, 0.3 * d, d, d])
-    force = srs.srs_force_normalized(x, fL=0.9, onset_activation=0.2)
-    np.testing.assert_allclose(force, srs.SRS_GAMMA * 0.2 * 0.9 * np.clip(x, 0, d))
 
 
 def test_no_srs_force_while_shortening_below_reference():
@@ -72,7 +70,7 @@ def test_smooth_law_derivative_and_scalar_types():
     x = np.linspace(-5 * w, d + 5 * w, 301)
     h = 1e-9
     fd = (srs.srs_stretch_smooth(x + h, d, w) - srs.srs_stretch_smooth(x - h, d, w)) / (2 * h)
-    np.testing.assert_allclose(srs.srs_stretch_derivative(x, d, w), fd, atol=1e-6)
+    np.testing.assert_allclose(srs.srs_stretch_and_derivative(x, d, w)[1], fd, atol=1e-6)
     # AutoDiffXd: slope 1/2 exactly at the reference (softplus written with |x|).
     at_zero = srs.srs_stretch_smooth(np.array([AutoDiffXd(0.0, [1.0])]), d, w)[0]
     assert at_zero.derivatives()[0] == pytest.approx(0.5 - srs._logistic(-d / w), abs=1e-12)
@@ -80,7 +78,7 @@ def test_smooth_law_derivative_and_scalar_types():
         ad = srs.srs_stretch_smooth(np.array([AutoDiffXd(xv, [1.0])]), d, w)[0]
         assert ad.value() == pytest.approx(float(srs.srs_stretch_smooth(xv, d, w)), rel=1e-12)
         assert ad.derivatives()[0] == pytest.approx(
-            float(srs.srs_stretch_derivative(xv, d, w)), rel=1e-9, abs=1e-15)
+            float(srs.srs_stretch_and_derivative(xv, d, w)[1]), rel=1e-9, abs=1e-15)
     v = Variable("x")
     for law in (srs.srs_stretch_piecewise, lambda z, dd: srs.srs_stretch_smooth(z, dd, w)):
         e = law(np.array([Expression(v)]), d)[0]

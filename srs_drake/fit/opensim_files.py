@@ -12,7 +12,6 @@ Errors name the file and, where it applies, the column.
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -118,5 +117,3 @@ def to_radians(table: OpenSimTable, label: str, rotational: bool) -> np.ndarray:
     return np.radians(values) if (rotational and table.in_degrees) else values
 
 
-def is_finite_number(x) -> bool:
-    return isinstance(x, float) and math.isfinite(x)

@@ -103,12 +103,12 @@ class FitOptions:
 class FitSolution:
     """One solution of the activation problem, with what each solver reported.
 
-    ``status`` is ``"converged"`` when the point was certified and SNOPT reported
-    success, or, for an uncertified point, when the reduced-space solver converged. ``reduced_*`` describe
+    ``status`` is ``"converged"`` when the point was certified and SNOPT reported success, or,
+    for an uncertified point, when the reduced-space solver converged. ``reduced_*`` describe
     the reduced-space Levenberg-Marquardt solve (``condensed``); ``snopt`` is the
-    certification's report (``snopt.SnoptReport``: exit code, major and minor
-    iterations), None for an uncertified point. ``solve_seconds`` covers this
-    point's reduced solve plus its certification.
+    certification's report (``snopt.SnoptReport``: exit code, major and minor iterations), None
+    for an uncertified point. ``solve_seconds`` covers this point's reduced solve plus its
+    certification.
     """
 
     weight: float  # SPEC units, N^2 m^2 s

@@ -12,7 +12,6 @@ trials say so in their name, ``synthetic`` flag and description.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -251,5 +250,3 @@ def trial_from_kinematics(model, time: np.ndarray, coordinate_values: dict[str, 
                        ".CalcInverseDynamics on splined kinematics"})
 
 
-def deg(x: float) -> float:
-    return math.degrees(x)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -209,12 +209,6 @@ class MuscleParameters:
         out["srs_smoothing_width"] = self.srs_smoothing_width
         out["curve_set"] = self.curve_set
         return out
-
-    @classmethod
-    def from_mapping(cls, data: Mapping) -> MuscleParameters:
-        """Inverse of ``as_dict`` (a mapping without ``curve_set`` gets the default)."""
-        return cls(**{k: data[k] for k in ("names", *FIELD_NAMES, "srs_smoothing_width")},
-                   curve_set=data.get("curve_set", DEFAULT_CURVE_SET))
 
 
 def _bad(names: Sequence[str], mask: np.ndarray, field: str, rule: str, values) -> ValueError:

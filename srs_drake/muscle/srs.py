@@ -119,17 +119,6 @@ def srs_stretch(stretch, delta=SRS_DELTA, width=0.0):
     return srs_stretch_smooth(stretch, delta, width)
 
 
-def srs_stretch_derivative(stretch, delta=SRS_DELTA, width=0.0):
-    """``ds/d(dl~)``: 1 inside ``(0, delta)`` and 0 outside for the piecewise law
-    (taking the right-hand slope 1 at ``dl~ = 0``, the slope felt by a fiber
-    that starts to lengthen); ``logistic(dl~/w) - logistic((dl~ - delta)/w)``
-    for the smooth law. Floats only; it serves the analytic Jacobians.
-    """
-    stretch = np.asarray(stretch, dtype=float)
-    if width == 0.0:
-        return ((stretch >= 0.0) & (stretch < delta)).astype(float)
-    return _logistic(stretch / width) - _logistic((stretch - delta) / width)
-
 
 def srs_stretch_and_derivative(stretch, delta=SRS_DELTA, width=0.0):
     """``(s, ds/d(dl~))`` for floats, sharing the exponentials of the smooth law."""
@@ -142,7 +131,3 @@ def srs_stretch_and_derivative(stretch, delta=SRS_DELTA, width=0.0):
     return value, _logistic(u0) - _logistic(u1)
 
 
-def srs_force_normalized(stretch, fL, onset_activation, gamma=SRS_GAMMA, delta=SRS_DELTA,
-                         width=0.0):
-    """Normalized SRS force ``F_SRS / F0 = gamma * a_b * fL(lM~) * s(dl~)``."""
-    return gamma * onset_activation * fL * srs_stretch(stretch, delta, width)

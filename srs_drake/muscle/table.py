@@ -29,10 +29,6 @@ def _table(model: str) -> dict:
     return json.loads(text)
 
 
-def table_metadata(model: str = DEFAULT_TABLE) -> dict:
-    """Source, license and attribution of a built-in table."""
-    return {k: v for k, v in _table(model).items() if k != "muscles"}
-
 
 def builtin_muscle_names(model: str = DEFAULT_TABLE) -> tuple[str, ...]:
     return tuple(m["name"] for m in _table(model)["muscles"])

@@ -87,7 +87,6 @@ class _PathLayout:
                                                            p.coordinate_ranges)):
                     qi, vi, fixed = coordinate_slot(name)
                     self.moving.append((i, axis, fn, qi, vi, fixed, rng[0], rng[1]))
-        self.moving_points = sorted({m[0] for m in self.moving})
         self.corrections = []  # (HingeCorrection, parent body, q index, v index, points)
         for spec in description.geometry_corrections:
             corr = HingeCorrection(spec)

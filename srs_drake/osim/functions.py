@@ -37,9 +37,6 @@ class OsimFunction:
     def to_dict(self) -> dict[str, Any]:
         raise NotImplementedError
 
-    def is_constant(self) -> bool:
-        return False
-
     def scalar(self, x: float) -> tuple[float, float]:
         """Value and derivative at one float, without numpy overhead."""
         return float(self.value(x)), float(self.derivative(x))
@@ -62,9 +59,6 @@ class Constant(OsimFunction):
 
     def to_dict(self):
         return {"type": self.kind, "value": self.constant}
-
-    def is_constant(self) -> bool:
-        return True
 
     def scalar(self, x: float) -> tuple[float, float]:
         return self.constant, 0.0

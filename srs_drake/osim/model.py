@@ -150,12 +150,6 @@ class OsimModel:
     markers: list[Marker]
     skipped: list[str]  # element paths skipped at the user's request
 
-    def joint_of_child(self, body: str) -> Joint:
-        for joint in self.joints:
-            if joint.child.body == body:
-                return joint
-        raise KeyError(body)
-
     def muscle(self, name: str) -> Muscle:
         for m in self.muscles:
             if m.name == name:

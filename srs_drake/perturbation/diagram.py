@@ -60,7 +60,7 @@ def PrescribedPlatformForce_(T):
             self._plant = plant if T is float else plant.ToScalarType[T]()
             self._p = int(platform_velocity_index)
             nq, nv = plant.num_positions(), plant.num_velocities()
-            self._nq, self._nv = nq, nv
+            self._nv = nv
             self._state = self.DeclareVectorInputPort("plant_state", nq + nv)
             self._applied = self.DeclareVectorInputPort("applied_generalized_force", nv)
             self._accel = self.DeclareVectorInputPort("platform_acceleration", 1)

@@ -15,14 +15,13 @@ independently in OpenSim and writes to ``tests/fixtures/opensim_standing/``:
     forces, activations, fiber and MTU lengths, moment arms about the three
     joints and the muscle generalized forces.
 ``srs_drake/data/opensim_standing_trials/backward/``, ``.../forward/``
-    (installed with the package: the study fits them) The same simulations as trial files in OpenSim's own formats, for a fit
-    whose data the package did not make: ``ik.mot`` (the coordinates, in
-    degrees; the ``Kinematics`` analysis of ``AnalyzeTool``), ``id.sto`` (the
-    model's muscle generalized forces as Inverse Dynamics columns
-    ``<coordinate>_moment``, written by ``Storage::print``) and the
-    ``MuscleAnalysis`` outputs ``trial_MuscleAnalysis_Length.sto`` and
-    ``trial_MuscleAnalysis_MomentArm_<coordinate>.sto`` of ``AnalyzeTool`` run
-    on the simulated states.
+    (installed with the package: the study fits them). The same simulations as trial files in
+    OpenSim's own formats, for a fit whose data the package did not make: ``ik.mot`` (the
+    coordinates, in degrees; the ``Kinematics`` analysis of ``AnalyzeTool``), ``id.sto`` (the
+    model's muscle generalized forces as Inverse Dynamics columns ``<coordinate>_moment``,
+    written by ``Storage::print``) and the ``MuscleAnalysis`` outputs
+    ``trial_MuscleAnalysis_Length.sto`` and ``trial_MuscleAnalysis_MomentArm_<coordinate>.sto``
+    of ``AnalyzeTool`` run on the simulated states.
 
 The OpenSim model (``build_model``): gait10dof18musc with the left leg, its
 muscles and the pelvis-ground joint removed, the lumbar joint welded at 0, the

@@ -78,8 +78,8 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     # march when there is one, bisection otherwise).
     F0 = _static_start(lmt[0], a, p, previous.F[0] if previous is not None else None)
     lref, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F0, lmt[0], p)
-    # Isometric fiber: the tendon stretches with the MTU, dF~T/dt = kT (F~T + offset) vMT / lTs.
-    dF0 = kT * mechanics.tendon_length(F0, p)[1] * vmt[0] / lTs
+    # Isometric fiber: the tendon stretches with the MTU.
+    dF0 = mechanics.tendon_force_rate(F0, vmt[0], p)[0]
     pv = p.with_values(srs_reference_fiber_length=lref, onset_activation=a)
     r = mechanics.implicit_residual(F0, dF0, lmt[0], vmt[0], a, pv)
     G_F = r.d_tendon_force + r.d_tendon_force_rate * kT * vmt[0] / lTs + r.d_reference * dlM_dF

@@ -286,10 +286,10 @@ class ActivationProblem:
             lref = self.lref_nominal + MM * lref_mm
             lmt, vmt = self.lmt_rec[0] + MM * off, self.vmt_rec[0]
             lM, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F, lmt, p)
-            q = mechanics.tendon_length(F, p)[1]  # tendon stiffness fT' = kT q
             kT, lTs = p.tendon_stiffness, p.tendon_slack_length
-            # Fiber isometric: tendon velocity lTs dF / (kT q) equals vMT.
-            g1 = lTs * dF - kT * q * vmt
+            # Fiber isometric: the tendon stretches with the MTU, dF~T/dt = fT' vMT / lTs
+            # (times lTs: d g1/dF~T = -kT vMT, d g1/d(dF~T/dt) = lTs).
+            g1 = lTs * (dF - mechanics.tendon_force_rate(F, vmt, p)[0])
             g2 = lref - lM
             value = np.concatenate([g1, g2])
             if not is_ad:

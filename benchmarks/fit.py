@@ -36,7 +36,8 @@ def one_solve(trial, params):
 
 def main() -> None:
     print("Activation problem, synthetic-backward trials, 50 ms, 1 ms knots, SRS on")
-    print(f"solver: reduced-space Gauss-Newton, then SNOPT on the DirectCollocation program "
+    print(f"solver: reduced-space Levenberg-Marquardt, then SNOPT on the DirectCollocation "
+          f"program "
           f"({', '.join(f'{k} {v}' for k, v in SNOPT_SETTINGS)})")
     for model in ("standing2d", "leg3d"):
         description = load_model_description(model)
@@ -52,15 +53,20 @@ def main() -> None:
         print(f"\n{model}: {len(description.muscle_names)} muscles, {len(trial.coordinates)} "
               f"coordinates, {ActivationProblem(trial, params, FitOptions()).prog.num_vars()} "
               "decision variables")
-        print(f"  one solve (w = {WEIGHT}): {seconds:.3f} s; Gauss-Newton iterations "
-              f"{solution.reduced_iterations}, SNOPT {solution.status} (info "
-              f"{solution.iterations}); mean RMSE {np.mean(solution.rmse):.4f} N m")
+        sn = solution.snopt
+        print(f"  one solve (w = {WEIGHT}): {seconds:.3f} s; reduced-space iterations "
+              f"{solution.reduced_iterations} ({solution.reduced_status}), SNOPT exit code "
+              f"{sn.exit_code} ({sn.exit_message}), {sn.major_iterations} major / "
+              f"{sn.minor_iterations} minor iterations; mean RMSE "
+              f"{np.mean(solution.rmse):.4f} N m")
         print(f"    target <= {target} s: {'met' if seconds <= target else 'NOT met'}; "
               f"{seconds / MOCO_REFERENCE_S:.2f}x MocoInverse's 0.9 s")
         print(f"  20-weight sweep: {sweep_seconds:.3f} s = {sweep_seconds / seconds:.2f}x one "
               f"solve (target <= 5x: {'met' if sweep_seconds <= 5 * seconds else 'NOT met'}); "
-              f"Gauss-Newton iterations per weight {iterations}; pick w = "
-              f"{tradeoff.chosen.weight:.3g}, {tradeoff.chosen.status}")
+              f"reduced-space iterations per weight {iterations}; {len(tradeoff.failed)} not "
+              f"converged; pick w = {tradeoff.chosen.weight:.3g}, {tradeoff.chosen.status} "
+              f"(sweep {tradeoff.sweep_seconds:.3f} s, pick's certification "
+              f"{tradeoff.pick_seconds:.3f} s)")
 
 
 if __name__ == "__main__":

@@ -1,11 +1,11 @@
 """Benchmark of the perturbed-standing simulation.
 
-Wall time to simulate 100 ms of the grid's SRS cell (standing2d, SRS on,
-tendon stiffness x1, backward translation) with the default integrator, best
-of three, and as ratios to two baselines run in the same process: the same
-cell without SRS, and one evaluation of the Diagram's time derivatives
-(reported as derivative evaluations per simulation). A profile of one run
-shows which systems dominate. The field's reference (OpenSim 4.6, a
+Integration time for 100 ms of the grid's SRS cell (standing2d, SRS on,
+tendon stiffness x1, backward translation) with the default integrator (Radau
+IIA order 5 at accuracy 1e-3), best of three, and as ratios to baselines run
+in the same process: the same cell without SRS, the same cell at accuracy 1e-6
+(the convergence reference), and Drake's radau3 at the default accuracy. A
+profile of one run shows which systems dominate. The field's reference (OpenSim 4.6, a
 comparable 3-DOF, 9-muscle compliant-tendon leg) takes about 0.03 s for
 100 ms on these machines; the target is within 10x (<= 0.3 s).
 
@@ -35,20 +35,20 @@ def profile(options: PerturbationOptions) -> tuple[list[tuple[str, float]], floa
     from srs_drake.perturbation import simulate as sim_module
 
     prof = cProfile.Profile()
-    original = sim_module.Simulator.AdvanceTo
+    original = sim_module.integrate
 
-    def advance(self, t):
+    def integrate(*args, **kwargs):
         prof.enable()
         try:
-            return original(self, t)
+            return original(*args, **kwargs)
         finally:
             prof.disable()
 
-    sim_module.Simulator.AdvanceTo = advance
+    sim_module.integrate = integrate
     try:
         result = simulate_perturbation(options)
     finally:
-        sim_module.Simulator.AdvanceTo = original
+        sim_module.integrate = original
     groups = {
         "MusclePaths (srs_drake/musculoskeletal/paths.py)": ("paths.py",),
         "muscle dynamics (srs_drake/muscle/*)": ("system.py", "mechanics.py", "curves.py",
@@ -78,10 +78,21 @@ def main() -> None:
     plain = PerturbationOptions(direction="backward", srs=False)
     r_srs = best_of(srs)
     r_plain = best_of(plain)
-    print("Perturbed standing, 100 ms simulated (best of 3)")
+    r_tight = best_of(PerturbationOptions(direction="backward", srs=True,
+                                          integrator_accuracy=1e-6), repeat=2)
+    r_drake = best_of(PerturbationOptions(direction="backward", srs=True, integrator="radau3"),
+                      repeat=2)
+    print("Perturbed standing, 100 ms simulated (integration time, best of 3)")
     print(f"  SRS cell (backward, kT x1): {r_srs.integration_seconds:.3f} s, {r_srs.steps} "
-          f"{r_srs.integrator['scheme']} steps at accuracy "
-          f"{r_srs.integrator['target_accuracy']:g}")
+          f"{r_srs.integrator['scheme']} steps at rtol {r_srs.integrator['rtol']:g} "
+          f"({r_srs.integrator['derivative_evaluations']} derivative evaluations); whole "
+          f"simulate_perturbation call {r_srs.total_seconds:.3f} s")
+    print(f"  same at accuracy 1e-6:      {r_tight.integration_seconds:.3f} s, "
+          f"{r_tight.steps} steps (ratio to 1e-3 "
+          f"{r_tight.integration_seconds / r_srs.integration_seconds:.2f}; target <= 10)")
+    print(f"  Drake radau3 at 1e-3:       {r_drake.integration_seconds:.3f} s, "
+          f"{r_drake.steps} steps (ratio to radau5 "
+          f"{r_drake.integration_seconds / r_srs.integration_seconds:.2f})")
     print(f"  same without SRS:           {r_plain.integration_seconds:.3f} s, "
           f"{r_plain.steps} steps "
           f"(ratio SRS / no SRS {r_srs.integration_seconds / r_plain.integration_seconds:.2f})")

@@ -133,7 +133,8 @@ def _torque_fit_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], 
     rows, paths = write_comparison(opts.out, progress=_progress, outcomes=outcomes)
     _progress("torque fit: example trade-off curve")
     example = run_fit(FitRequest(trial="synthetic-backward"))
-    provenance.save_figure(tradeoff_figure(example.tradeoff, example.trial.label),
+    provenance.save_figure(tradeoff_figure(example.tradeoff, f"{example.trial.label}; curves "
+                                           f"{example.problem.p.curve_set}"),
                            opts.out / "tradeoff_example.png", dpi=120)
     c = example.consistency
     failed = sum(1 for r in rows if r["status"] != "converged")
@@ -260,8 +261,9 @@ def _chain_figure(results: dict):
     for row in axes:
         row[0].set_ylabel("angle change [deg]")
     axes[0, 0].legend(fontsize=6, ncol=2)
+    curve_set = next(iter(results.values()))[1].curve_set
     fig.suptitle("Joint angles: trial kinematics (black) and forward simulations from fitted "
-                 "(solid) and least-effort (dotted) activations")
+                 f"(solid) and least-effort (dotted) activations; curves {curve_set}")
     return fig
 
 

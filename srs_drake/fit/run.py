@@ -238,7 +238,8 @@ def write_fit_outputs(outcome: FitOutcome, out_dir: Path) -> dict[str, Path]:
         paths["tradeoff_png"] = out_dir / "tradeoff.png"
         rows = outcome.tradeoff.table()
         texts["tradeoff_csv"] = _csv({k: [_cell(r[k]) for r in rows] for k in rows[0]})
-        figures["tradeoff_png"] = tradeoff_figure(outcome.tradeoff, trial.label)
+        figures["tradeoff_png"] = tradeoff_figure(
+            outcome.tradeoff, f"{trial.label}; curves {outcome.problem.p.curve_set}")
     data = summary(outcome)
     data["versions"] = provenance.versions()
     data["command"] = provenance.command_line()

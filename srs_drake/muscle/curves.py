@@ -147,7 +147,7 @@ def tendon_force_offset(kT=DEFAULT_TENDON_STIFFNESS, cs: CurveSet = _DEFAULT):
     takes the log of.
     """
     if cs.shift_reference_stiffness is None:
-        return cs.tendon_c3 + 0.0 * kT
+        return cs.tendon_c3
     one = 1.0 - cs.tendon_c2
     shift = cs.tendon_c1 * (math.exp(cs.shift_reference_stiffness * one) - np.exp(kT * one))
     return cs.tendon_c3 - shift

@@ -99,10 +99,13 @@ def tendon_length(normalized_tendon_force, p):
                                     / p.tendon_stiffness), q
 
 
-def tendon_force_rate(normalized_tendon_force, tendon_velocity, p):
+def tendon_force_rate(normalized_tendon_force, tendon_velocity, p, q=None):
     """``(dF~T/dt, d(dF~T/dt)/dvT)``: the tendon curve's slope times its stretch rate,
-    ``dF~T/dt = fT'(lT~) vT / lTs = kT (F~T + offset) vT / lTs`` (``vT`` in m/s)."""
-    k = p.tendon_stiffness * tendon_length(normalized_tendon_force, p)[1] / p.tendon_slack_length
+    ``dF~T/dt = fT'(lT~) vT / lTs = kT q vT / lTs`` with ``q = F~T + offset`` (``vT`` in
+    m/s); ``q`` as ``tendon_length`` returns it, computed here if not given."""
+    if q is None:
+        q = tendon_length(normalized_tendon_force, p)[1]
+    k = p.tendon_stiffness * q / p.tendon_slack_length
     return k * tendon_velocity, k
 
 
@@ -232,7 +235,7 @@ def explicit_dynamics(normalized_tendon_force, mtu_length, mtu_velocity, activat
     vmax_l = p.max_contraction_velocity * p.optimal_fiber_length
     vM = vmax_l * curves.force_velocity_inverse(fv_used)
     vT = mtu_velocity - vM / cos_a
-    dF, kq_l = tendon_force_rate(F, vT, p)
+    dF, kq_l = tendon_force_rate(F, vT, p, q=g.tendon_force_offset_sum)
     sol = MuscleSolution(F, g.tendon_length, g.fiber_length, cos_a, g.sin_pennation,
                          el.active_force_length, el.passive_force, el.srs_force, fv, a_ce, vM,
                          vT, dF)
@@ -308,7 +311,7 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
     cos_a, q = g.cos_pennation, g.tendon_force_offset_sum
     vmax_l = p.max_contraction_velocity * p.optimal_fiber_length
 
-    dvT_drate = 1.0 / tendon_force_rate(F, 1.0, p)[1]
+    dvT_drate = 1.0 / tendon_force_rate(F, 1.0, p, q=q)[1]
     vT = dF * dvT_drate
     dvT_dF = np.where(g.tendon_live, -vT / q, 0.0)
     rel = np.asarray(mtu_velocity, dtype=float) - vT

@@ -46,6 +46,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.muscle._ops import float_values
 from srs_drake.musculoskeletal.model_files import ModelDescription
+from srs_drake.scratch import declare_scratch_context, scratch_context
 
 
 class _PathLayout:
@@ -211,13 +212,6 @@ def _moving_location(fn, q, lo, hi, is_float):
             AutoDiffXd(slope, curvature * q.derivatives()))
 
 
-class _Scratch:
-    """A mutable holder for the scratch plant Context kept in a cache entry."""
-
-    def __init__(self, context):
-        self.context = context
-
-
 @TemplateSystem.define("MusclePaths_")
 def MusclePaths_(T):
     is_float = T is float
@@ -238,12 +232,7 @@ def MusclePaths_(T):
             self._state = self.DeclareVectorInputPort("plant_state", layout.nq + layout.nv)
             # The plant is evaluated on a scratch Context kept in a cache entry (one per
             # Context of this system), so the system itself holds no mutable state.
-            self._scratch = self.DeclareCacheEntry(
-                "scratch plant context",
-                ValueProducer(allocate=lambda: AbstractValue.Make(
-                    _Scratch(self._plant.CreateDefaultContext())),
-                    calc=lambda context, value: None),
-                {self.nothing_ticket()})
+            self._scratch = declare_scratch_context(self, self._plant)
             self._cache = self.DeclareCacheEntry(
                 "muscle path geometry",
                 ValueProducer(allocate=lambda: AbstractValue.Make(object()),
@@ -276,8 +265,7 @@ def MusclePaths_(T):
                 bad = int(np.flatnonzero(~np.isfinite(q_values))[0])
                 raise ValueError(f"MusclePaths: plant_state position {bad} is not finite")
             plant = self._plant
-            ctx = self._scratch.get_mutable_cache_entry_value(context) \
-                .GetMutableValueOrThrow().context
+            ctx = scratch_context(self._scratch, context)
             plant.SetPositions(ctx, q)
             dtype = float if is_float else object
             locations = layout.locations.astype(dtype)

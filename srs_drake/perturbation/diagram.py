@@ -25,8 +25,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import DiagramBuilder, LeafSystem_, ValueProducer
+from pydrake.systems.framework import DiagramBuilder, LeafSystem_
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, TrajectorySource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -35,16 +34,9 @@ from srs_drake.muscle.system import MuscleTendonUnits
 from srs_drake.musculoskeletal.actuation import MuscleActuation
 from srs_drake.musculoskeletal.paths import MusclePaths
 from srs_drake.musculoskeletal.plant import MusculoskeletalModel, add_model
+from srs_drake.scratch import declare_scratch_context, scratch_context
 
 PLATFORM_JOINT = "platform_tx"
-
-
-class _Scratch:
-    """A mutable holder for a scratch plant Context kept in a cache entry (one per
-    Context of the owning system, so the system itself holds no mutable state)."""
-
-    def __init__(self, context):
-        self.context = context
 
 
 @TemplateSystem.define("PrescribedPlatformForce_", T_list=(float, AutoDiffXd))
@@ -64,12 +56,7 @@ def PrescribedPlatformForce_(T):
             self._state = self.DeclareVectorInputPort("plant_state", nq + nv)
             self._applied = self.DeclareVectorInputPort("applied_generalized_force", nv)
             self._accel = self.DeclareVectorInputPort("platform_acceleration", 1)
-            self._scratch = self.DeclareCacheEntry(
-                "scratch plant context",
-                ValueProducer(allocate=lambda: AbstractValue.Make(
-                    _Scratch(self._plant.CreateDefaultContext())),
-                    calc=lambda context, value: None),
-                {self.nothing_ticket()})
+            self._scratch = declare_scratch_context(self, self._plant)
             self.DeclareVectorOutputPort("platform_generalized_force", nv, self._calc)
 
         def _construct_copy(self, other, converter=None):
@@ -77,8 +64,7 @@ def PrescribedPlatformForce_(T):
 
         def _calc(self, context, output):
             plant = self._plant
-            ctx = self._scratch.get_mutable_cache_entry_value(context) \
-                .GetMutableValueOrThrow().context
+            ctx = scratch_context(self._scratch, context)
             plant.SetPositionsAndVelocities(ctx, self._state.Eval(context))
             M = plant.CalcMassMatrix(ctx)
             rhs = (self._applied.Eval(context) + plant.CalcGravityGeneralizedForces(ctx)

@@ -65,6 +65,7 @@ from pathlib import Path
 
 import numpy as np
 import opensim as osim
+from opensim_tools import add_muscle_analysis, run_from_setup_file
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 
@@ -621,18 +622,8 @@ def run_analyze_tool(model_path: Path, states_path: Path, work: Path) -> None:
     kinematics.setName("Kinematics")
     kinematics.setInDegrees(True)
     tool.getAnalysisSet().cloneAndAppend(kinematics)
-    analysis = osim.MuscleAnalysis()
-    analysis.setName("MuscleAnalysis")
-    coords = osim.ArrayStr()
-    for c in COORDINATES:
-        coords.append(c)
-    analysis.setCoordinates(coords)
-    analysis.setComputeMoments(True)  # also switches the moment-arm files on
-    tool.getAnalysisSet().cloneAndAppend(analysis)
-    setup = work / "analyze_setup.xml"
-    tool.printToXML(str(setup))
-    if not osim.AnalyzeTool(str(setup), True).run():
-        raise RuntimeError("AnalyzeTool failed")
+    add_muscle_analysis(tool, COORDINATES)
+    run_from_setup_file(tool, work)
 
 
 def run_inverse_dynamics(model_path: Path, work: Path) -> Path:

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 import opensim as osim
+from opensim_tools import add_muscle_analysis, run_from_setup_file
 
 REPO = Path(__file__).resolve().parents[2]
 OUT_DIR = REPO / "tests" / "fixtures" / "opensim_trial"
@@ -228,18 +229,8 @@ def run_muscle_analysis(model_path: Path, t, work: Path) -> None:
     tool.setFinalTime(float(t[-1]))
     tool.setSolveForEquilibrium(False)  # lengths and moment arms are geometric
     tool.setResultsDir(str(work / "analyze"))
-    analysis = osim.MuscleAnalysis()
-    analysis.setName("MuscleAnalysis")
-    coords = osim.ArrayStr()
-    for c in MOMENT_ARM_COORDINATES:
-        coords.append(c)
-    analysis.setCoordinates(coords)
-    analysis.setComputeMoments(True)  # also switches the moment-arm files on
-    tool.getAnalysisSet().cloneAndAppend(analysis)
-    setup = work / "analyze_setup.xml"
-    tool.printToXML(str(setup))
-    if not osim.AnalyzeTool(str(setup), True).run():
-        raise RuntimeError("AnalyzeTool failed")
+    add_muscle_analysis(tool, MOMENT_ARM_COORDINATES)
+    run_from_setup_file(tool, work)
     for name in OUTPUTS[2:]:
         os.replace(work / "analyze" / name, work / name)
 

@@ -63,3 +63,21 @@ def test_console_script_study(tmp_path):
     assert "only the 0.8 lM0/s ramp reaches" in report
     data = json.loads((tmp_path / "study.json").read_text())
     assert set(data["stretch"]) == {"stretch_a0.1", "stretch_a0.03"}
+    # No muscle pushes anywhere: the grid's cells, every torque fit, every chain simulation.
+    assert data["curve_set"] == "degroote2016" and "Muscle curves: `degroote2016`" in report
+    assert len(data["perturbation"]) == 8
+    assert min(r["min_tendon_force_N"] for r in data["perturbation"]) >= 0.0
+    assert len(data["torque_fit"]) == 64
+    assert min(r["min_tendon_force_N"] for r in data["torque_fit"]) >= 0.0
+    assert all(r["status"] == "converged" for r in data["torque_fit"])
+    # The figure-5 chain: per trial and variant, fitted and least-effort activations.
+    chain = data["fit_chain"]
+    assert len(chain) == 4 * 4 * 2
+    assert {r["activations_from"] for r in chain} == {"fit (100 ms pick)", "least effort"}
+    assert min(r["min_tendon_force_N"] for r in chain) >= 0.0
+    assert all(r["rmse_mean_deg_0.1"] >= 0.0 for r in chain)
+    assert "](fit_chain.png)" in report and (tmp_path / "fit_chain.png").exists()
+    # Conclusions are computed: the synthetic (SRS-made) trials are fitted best with SRS,
+    # the OpenSim-made ones without, in every case of this study.
+    assert "has SRS in 8 of 8" in report and "lacks SRS in 8 of 8" in report
+    assert "synthetic (model-generated) torques" in report

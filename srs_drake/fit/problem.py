@@ -57,11 +57,13 @@ from srs_drake.fit.condensed import MarchError, ReducedResult, solve_reduced
 from srs_drake.fit.trial import Trial
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.parameters import MuscleParameters
+from srs_drake.muscle.validation import check_no_push
 
 MM = 1e-3
 
 
 STATIC_WEIGHT_FLOOR = 1e-4  # times the cost scale
+COMPRESSION_TOLERANCE = 1e-8  # normalized tendon force: below -1e-8 a muscle pushes
 SNOPT_SETTINGS = (
     ("Major optimality tolerance", 1e-4),
     ("Major feasibility tolerance", 1e-6),
@@ -434,6 +436,10 @@ class ActivationProblem:
 
     def _make_solution(self, weight, a, off, F, lref, march) -> FitSolution:
         p = self.p
+        # A muscle never pushes; SNOPT may leave F~T a round-off below its bound of 0.
+        check_no_push(np.where(F >= -COMPRESSION_TOLERANCE, 0.0, F) * p.max_isometric_force,
+                      self.trial.muscles,
+                      f"fit of trial {self.trial.label}, weight {weight:g}", self.times)
         torques = np.einsum("jnk,n,jn->jk", self.arms, p.max_isometric_force, F)
         c = self.trapezoid_weights()
         return FitSolution(

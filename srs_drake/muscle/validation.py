@@ -77,3 +77,20 @@ def check_inputs(names, p, *, normalized_tendon_force=None, activation=None, mtu
         check_mtu_length(mtu_length, names, p)
     if mtu_velocity is not None:
         check_finite(mtu_velocity, names, "mtu_velocity")
+
+
+class CompressiveForceError(ValueError):
+    """A muscle's tendon force is negative: the muscle would push (SPEC 2.1)."""
+
+
+def check_no_push(tendon_force: np.ndarray, names, where: str, times=None) -> None:
+    """Raise ``CompressiveForceError`` naming the muscle (and time) of the most negative
+    tendon force; ``tendon_force`` [N] is (N,) or (T, N)."""
+    F = np.atleast_2d(np.asarray(tendon_force, dtype=float))
+    if np.all(F >= 0.0):
+        return
+    k, i = np.unravel_index(int(np.argmin(F)), F.shape)
+    when = f" at t = {times[k]:.4g} s" if times is not None else ""
+    raise CompressiveForceError(
+        f"{where}: muscle {names[i]!r} pushes: tendon force {F[k, i]:.4g} N{when} "
+        f"(a muscle never pushes; check the curve set and the muscle's parameters)")

@@ -37,6 +37,7 @@ from pydrake.solvers import MathematicalProgram
 from srs_drake import snopt
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.parameters import MuscleParameters
+from srs_drake.muscle.validation import check_no_push
 
 ACTIVATION_BOUND = 0.3
 BALANCE_TOLERANCE = 1e-9  # N m
@@ -148,20 +149,3 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
         activations=act, normalized_tendon_force=F, tendon_force=F0 * F,
         coordinates=tuple(coordinates), muscle_torques=R.T @ (F0 * F), gravity_torques=tau_g,
         solver="SNOPT", status=report.status, snopt=report)
-
-
-class CompressiveForceError(ValueError):
-    """A muscle's tendon force is negative: the muscle would push (SPEC 2.1)."""
-
-
-def check_no_push(tendon_force: np.ndarray, names, where: str, times=None) -> None:
-    """Raise ``CompressiveForceError`` naming the muscle (and time) of the most negative
-    tendon force; ``tendon_force`` [N] is (N,) or (T, N)."""
-    F = np.atleast_2d(np.asarray(tendon_force, dtype=float))
-    if np.all(F >= 0.0):
-        return
-    k, i = np.unravel_index(int(np.argmin(F)), F.shape)
-    when = f" at t = {times[k]:.4g} s" if times is not None else ""
-    raise CompressiveForceError(
-        f"{where}: muscle {names[i]!r} pushes: tendon force {F[k, i]:.4g} N{when} "
-        f"(a muscle never pushes; check the curve set and the muscle's parameters)")

@@ -33,13 +33,10 @@ import numpy as np
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.equilibrium import equilibrate
 from srs_drake.muscle.parameters import MuscleParameters
+from srs_drake.muscle.validation import check_no_push
 from srs_drake.musculoskeletal.model_files import load_model_description
 from srs_drake.musculoskeletal.posture import ankle_axis_point
-from srs_drake.perturbation.baseline import (
-    BaselineActivations,
-    check_no_push,
-    solve_baseline_activations,
-)
+from srs_drake.perturbation.baseline import BaselineActivations, solve_baseline_activations
 from srs_drake.perturbation.diagram import PLATFORM_JOINT, build_perturbation_diagram
 from srs_drake.perturbation.integrate import RADAU5, integrate
 from srs_drake.perturbation.platform import (

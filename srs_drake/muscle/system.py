@@ -215,7 +215,8 @@ def MuscleTendonUnits_(T):
             return [port.Eval(context) for port in self._inputs]
 
         def _check(self, F, a, lMT, vMT, p):
-            values = [_float_values(x) for x in (F, a, lMT, vMT)]
+            values = [F, a, lMT, vMT] if is_float else [_float_values(x)
+                                                        for x in (F, a, lMT, vMT)]
             if any(v is None for v in values):
                 return  # symbolic: nothing to check
             pf = p if is_float else p.with_values(

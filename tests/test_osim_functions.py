@@ -67,3 +67,72 @@ def test_bad_splines():
         SimmSpline([0, 1], [np.nan, 1])
     with pytest.raises(ValueError, match="unknown function type"):
         function_from_dict({"type": "Sine"})
+
+
+def test_multiplier_function_scales_any_inner_function():
+    """OpenSim's MultiplierFunction is ``scale * f``; constants and linear functions fold to
+    their own type, nested multipliers fold to one; a SimmSpline of scaled values is the
+    scaled SimmSpline (its coefficients are linear in y: a closed form to compare with)."""
+    from srs_drake.osim.functions import MultiplierFunction, multiplied
+
+    assert multiplied(Constant(0.02), 1.1) == Constant(0.022000000000000002)
+    assert multiplied(LinearFunction(1.0, 0.0), 1.0) == LinearFunction(1.0, 0.0)
+    x, y = [-2.0, -1.0, 0.0, 0.2], [0.004, 0.002, -0.003, -0.004]
+    spline = SimmSpline(x, y)
+    m = multiplied(multiplied(spline, 1.07), 0.5)
+    assert isinstance(m, MultiplierFunction) and m.scale == pytest.approx(0.535)
+    scaled = SimmSpline(x, [0.535 * v for v in y])
+    grid = np.linspace(-2.5, 0.5, 61)
+    np.testing.assert_allclose(m.value(grid), scaled.value(grid), atol=1e-15)
+    np.testing.assert_allclose(m.derivative(grid), scaled.derivative(grid), atol=1e-14)
+    for g in grid[::6]:
+        assert m.scalar(float(g)) == pytest.approx(scaled.scalar(float(g)), abs=1e-15)
+        assert m.curvature(float(g)) == pytest.approx(scaled.curvature(float(g)), abs=1e-13)
+    assert function_from_dict(m.to_dict()) == m
+
+
+def test_scaled_model_with_multiplier_functions_imports_exactly(tmp_path):
+    """A ScaleTool-style model (knee translation and moving path point wrapped in
+    MultiplierFunction) imports without --skip-unsupported and has the geometry of the same
+    model with the scale folded into the spline values by hand."""
+    from helpers import mini_osim
+
+    from srs_drake.cli import main
+    from srs_drake.musculoskeletal.paths import MusclePaths
+    from srs_drake.musculoskeletal.plant import load_model
+
+    base = mini_osim(tmp_path).read_text()
+    knee = '<SimmSpline name="function"><x>-2 -1 0 0.2</x><y>0.004 0.002 -0.003 -0.004</y>' \
+        '</SimmSpline>'
+    point = "<x_location><SimmSpline><x>-2 -1 0 0.2</x><y>0.02 0.035 0.05 0.055</y>" \
+        "</SimmSpline></x_location>"
+    assert knee in base and point in base
+    wrapped = base.replace(knee, f'<MultiplierFunction name="function"><function>{knee}'
+                           '</function><scale>1.07</scale></MultiplierFunction>')
+    wrapped = wrapped.replace(point, "<x_location><MultiplierFunction><function><SimmSpline>"
+                              "<x>-2 -1 0 0.2</x><y>0.02 0.035 0.05 0.055</y></SimmSpline>"
+                              "</function><scale>0.93</scale></MultiplierFunction></x_location>")
+    folded = base.replace(knee, '<SimmSpline name="function"><x>-2 -1 0 0.2</x><y>'
+                          + " ".join(repr(1.07 * v) for v in (0.004, 0.002, -0.003, -0.004))
+                          + "</y></SimmSpline>")
+    folded = folded.replace(point, "<x_location><SimmSpline><x>-2 -1 0 0.2</x><y>"
+                            + " ".join(repr(0.93 * v) for v in (0.02, 0.035, 0.05, 0.055))
+                            + "</y></SimmSpline></x_location>")
+    lengths = []
+    for name, text in (("wrapped", wrapped), ("folded", folded)):
+        path = tmp_path / f"{name}.osim"
+        path.write_text(text)
+        # No --skip-unsupported: every function of the model is read.
+        assert main(["import-osim", str(path), "--out", str(tmp_path / name)]) == 0
+        model = load_model(tmp_path / name)
+        paths = MusclePaths(model.plant, model.description)
+        context = paths.CreateDefaultContext()
+        nv = model.plant.num_velocities()
+        values = []
+        for q in (-1.5, -0.8, -0.2, 0.1):
+            paths.get_input_port().FixValue(context, np.r_[model.positions(
+                {"knee_angle": q, "hip_flexion": 0.3}), np.zeros(nv)])
+            values.append(np.r_[paths.GetOutputPort("mtu_length").Eval(context),
+                                paths.moment_arm_matrix(context).ravel()])
+        lengths.append(np.array(values))
+    np.testing.assert_allclose(lengths[0], lengths[1], atol=1e-14)

@@ -232,6 +232,58 @@ class NaturalCubicSpline(SimmSpline):
     kind = "NaturalCubicSpline"
 
 
+class MultiplierFunction(OsimFunction):
+    """OpenSim's ``MultiplierFunction``: ``scale * f(x)`` for any inner function ``f``
+    (ScaleTool wraps knee translations and moving path points in it)."""
+
+    kind = "MultiplierFunction"
+
+    def __init__(self, function: OsimFunction, scale: float):
+        if not np.isfinite(scale):
+            raise ValueError(f"MultiplierFunction: scale must be finite, got {scale!r}")
+        self.function, self.scale = function, float(scale)
+
+    def value(self, x):
+        return self.scale * self.function.value(x)
+
+    def derivative(self, x):
+        return self.scale * self.function.derivative(x)
+
+    def scalar(self, x: float) -> tuple[float, float]:
+        value, slope = self.function.scalar(x)
+        return self.scale * value, self.scale * slope
+
+    def curvature(self, x: float) -> float:
+        return self.scale * self.function.curvature(x)
+
+    def to_dict(self):
+        return {"type": self.kind, "scale": self.scale, "function": self.function.to_dict()}
+
+    def __eq__(self, other):
+        return (type(self) is type(other) and self.scale == other.scale
+                and self.function == other.function)
+
+    def __hash__(self):
+        return hash((self.kind, self.scale, self.function))
+
+    def __repr__(self):
+        return f"MultiplierFunction({self.scale:g} x {self.function!r})"
+
+
+def multiplied(function: OsimFunction, scale: float) -> OsimFunction:
+    """``scale * function``, folded exactly where the result is of the inner function's
+    own type (a constant, a linear function, a scaled multiplier); a
+    ``MultiplierFunction`` otherwise. Folding keeps the importer's joint logic
+    (identity rotations, constant translations) working on ScaleTool outputs."""
+    if isinstance(function, Constant):
+        return Constant(scale * function.constant)
+    if isinstance(function, LinearFunction):
+        return LinearFunction(scale * function.slope, scale * function.intercept)
+    if isinstance(function, MultiplierFunction):
+        return multiplied(function.function, scale * function.scale)
+    return MultiplierFunction(function, scale)
+
+
 def function_from_dict(data: dict) -> OsimFunction:
     kind = data.get("type")
     if kind == "Constant":
@@ -243,4 +295,6 @@ def function_from_dict(data: dict) -> OsimFunction:
         return SimmSpline(data["x"], data["y"])
     if kind == "NaturalCubicSpline":
         return NaturalCubicSpline(data["x"], data["y"])
+    if kind == "MultiplierFunction":
+        return MultiplierFunction(function_from_dict(data["function"]), float(data["scale"]))
     raise ValueError(f"unknown function type {kind!r}")

@@ -6,7 +6,8 @@ frames and coordinates (default value, range, locked), muscles of any OpenSim
 muscle class (max isometric force, optimal fiber length, tendon slack length,
 pennation angle, max contraction velocity) with their paths (``PathPoint``,
 ``ConditionalPathPoint``, ``MovingPathPoint`` and the functions ``Constant``,
-``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``), markers, and
+``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``, ``MultiplierFunction``),
+markers, and
 gravity. Visual elements (meshes, frame geometry, appearance) are ignored.
 
 Anything else with an effect on the mechanics (wrap objects, other joint,
@@ -31,6 +32,7 @@ from srs_drake.osim.functions import (
     NaturalCubicSpline,
     OsimFunction,
     SimmSpline,
+    multiplied,
 )
 from srs_drake.osim.model import (
     Body,
@@ -137,6 +139,12 @@ class _Reader:
                 return cls([float(v) for v in x], [float(v) for v in y])
             except ValueError as err:
                 raise self.fail(here, str(err)) from None
+        if tag == "MultiplierFunction":
+            inner = element.find("function")
+            if inner is None:
+                raise self.fail(here, "<MultiplierFunction> has no <function>")
+            return multiplied(self.function_child(inner, here),
+                              self.number(element, "scale", here))
         self.unsupported(here, f"function type {tag}")
         return None
 

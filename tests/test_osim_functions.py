@@ -138,17 +138,16 @@ def test_scaled_model_with_multiplier_functions_imports_exactly(tmp_path):
     np.testing.assert_allclose(lengths[0], lengths[1], atol=1e-14)
 
 
-SUPPORTED_CASES = ("constant", "linear", "simm_spline_knee_r_tx", "natural_cubic_spline_knee_r_tx",
-                   "multiplier_simm_spline_knee_r_tx", "multiplier_simm_spline_rect_fem_r_p3_x",
-                   "multiplier_linear", "multiplier_constant", "multiplier_of_multiplier")
+SUPPORTED_CASES = tuple(c["name"] for c in json.loads(
+    (FIXTURES / "opensim_functions.json").read_text())["cases"])
 
 
 @pytest.mark.parametrize("name", SUPPORTED_CASES)
 def test_functions_read_from_osim_xml_match_opensim(name):
     """Reference: fixtures/opensim_functions.json (reference/make_opensim_function_reference.py):
-    OpenSim's own values and first and second derivatives of each function as its XML is
-    written in a model file, within 1e-9. (The piecewise, GCV and polynomial cases of the
-    fixture are not read yet: issue 9.)"""
+    OpenSim's own values and first and second derivatives of every function type the
+    distributed models and ScaleTool outputs use, read from its XML as written in a model
+    file: values and first derivatives within 1e-9, second derivatives within 1e-7."""
     import xml.etree.ElementTree as ET
     from pathlib import Path
 

@@ -270,6 +270,226 @@ class MultiplierFunction(OsimFunction):
         return f"MultiplierFunction({self.scale:g} x {self.function!r})"
 
 
+def _opensim_segment(xs: list, x: float) -> int:
+    """The segment ``k`` OpenSim's piecewise functions use for ``x`` inside the knots:
+    its binary search (``i = 0, j = n``; ``k = (i + j) // 2``; left if ``x < x[k]``, right
+    if ``x > x[k+1]``), whose stop at an interior knot depends on the search path."""
+    i, j = 0, len(xs)
+    while True:
+        k = (i + j) // 2
+        if k >= len(xs) - 1:
+            return len(xs) - 2
+        if x < xs[k]:
+            j = k
+        elif x > xs[k + 1]:
+            i = k
+        else:
+            return k
+
+
+_KNOT_TOLERANCE = 2e-13  # OpenSim's: within it of an end knot, the end value holds
+
+
+class _Piecewise(OsimFunction):
+    """Knots shared by OpenSim's piecewise-linear and piecewise-constant functions."""
+
+    def __init__(self, x, y):
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if x.ndim != 1 or x.shape != y.shape or x.size < 2:
+            raise ValueError(f"{self.kind}: needs matching x and y with at least 2 points, "
+                             f"got {x.size} x and {y.size} y values")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError(f"{self.kind}: x and y must be finite")
+        if np.any(np.diff(x) < 0):
+            raise ValueError(f"{self.kind}: x values must not decrease")
+        self.x, self.y = x, y
+        self._xs, self._ys = x.tolist(), y.tolist()
+
+    def value(self, x):
+        return np.vectorize(lambda v: self.scalar(float(v))[0], otypes=[float])(x)
+
+    def derivative(self, x):
+        return np.vectorize(lambda v: self.scalar(float(v))[1], otypes=[float])(x)
+
+    def curvature(self, x: float) -> float:
+        return 0.0
+
+    def to_dict(self):
+        return {"type": self.kind, "x": self.x.tolist(), "y": self.y.tolist()}
+
+    def __eq__(self, other):
+        return (type(self) is type(other) and np.array_equal(self.x, other.x)
+                and np.array_equal(self.y, other.y))
+
+    def __hash__(self):
+        return hash((self.kind, self.x.tobytes(), self.y.tobytes()))
+
+
+class PiecewiseLinearFunction(_Piecewise):
+    """OpenSim's ``PiecewiseLinearFunction``: straight lines between the knots, the end
+    segments continued outside; slopes ``(y[k+1] - y[k]) / max(1e-7, x[k+1] - x[k])``; at
+    an interior knot the slope of the segment OpenSim's search stops in."""
+
+    kind = "PiecewiseLinearFunction"
+
+    def _slope(self, k: int) -> float:
+        xs, ys = self._xs, self._ys
+        return (ys[k + 1] - ys[k]) / max(1e-7, xs[k + 1] - xs[k])
+
+    def scalar(self, x: float) -> tuple[float, float]:
+        xs, ys = self._xs, self._ys
+        if x < xs[0]:
+            b = self._slope(0)
+            return ys[0] + (x - xs[0]) * b, b
+        if x > xs[-1]:
+            b = self._slope(len(xs) - 2)
+            return ys[-1] + (x - xs[-1]) * b, b
+        if abs(x - xs[0]) <= _KNOT_TOLERANCE:
+            return ys[0], self._slope(0)
+        if abs(x - xs[-1]) <= _KNOT_TOLERANCE:
+            return ys[-1], self._slope(len(xs) - 2)
+        k = _opensim_segment(xs, x)
+        b = self._slope(k)
+        return ys[k] + (x - xs[k]) * b, b
+
+
+class PiecewiseConstantFunction(_Piecewise):
+    """OpenSim's ``PiecewiseConstantFunction``: the value of the knot on the left
+    (``y[0]`` below the first knot, ``y[n-1]`` from within 2e-13 of the last knot on);
+    derivatives 0 everywhere, at the jumps too."""
+
+    kind = "PiecewiseConstantFunction"
+
+    def scalar(self, x: float) -> tuple[float, float]:
+        xs, ys = self._xs, self._ys
+        if x < xs[0] or abs(x - xs[0]) <= _KNOT_TOLERANCE:
+            return ys[0], 0.0
+        if x > xs[-1] or abs(x - xs[-1]) <= _KNOT_TOLERANCE:
+            return ys[-1], 0.0
+        return ys[_opensim_segment(xs, x)], 0.0
+
+
+class PolynomialFunction(OsimFunction):
+    """OpenSim's ``PolynomialFunction``: ``c_n x^n + ... + c_1 x + c_0`` with the
+    coefficients highest order first, as OpenSim stores them."""
+
+    kind = "PolynomialFunction"
+
+    def __init__(self, coefficients):
+        c = np.asarray(coefficients, dtype=float)
+        if c.ndim != 1 or c.size < 1 or not np.all(np.isfinite(c)):
+            raise ValueError("PolynomialFunction: needs one or more finite coefficients")
+        self.coefficients = c
+        self._d1 = np.polyder(c) if c.size > 1 else np.zeros(1)
+        self._d2 = np.polyder(self._d1) if self._d1.size > 1 else np.zeros(1)
+
+    def value(self, x):
+        return np.polyval(self.coefficients, np.asarray(x, dtype=float))
+
+    def derivative(self, x):
+        return np.polyval(self._d1, np.asarray(x, dtype=float))
+
+    def scalar(self, x: float) -> tuple[float, float]:
+        return float(np.polyval(self.coefficients, x)), float(np.polyval(self._d1, x))
+
+    def curvature(self, x: float) -> float:
+        return float(np.polyval(self._d2, x))
+
+    def to_dict(self):
+        return {"type": self.kind, "coefficients": self.coefficients.tolist()}
+
+    def __eq__(self, other):
+        return type(self) is type(other) and np.array_equal(self.coefficients,
+                                                            other.coefficients)
+
+    def __hash__(self):
+        return hash((self.kind, self.coefficients.tobytes()))
+
+
+class GCVSpline(OsimFunction):
+    """OpenSim's ``GCVSpline`` with ``error_variance = 0``: the natural interpolating spline
+    of degree ``2m - 1`` (``m`` the half order) through the points, as OpenSim refits it
+    from ``x`` and ``y`` (its stored weights and coefficients are not used).
+
+    Written as ``s(x) = sum_{j<m} a_j x^j + sum_i c_i |x - x_i|^(2m-1)`` with
+    ``sum_i c_i x_i^k = 0`` for ``k < m``: that is the natural spline (derivatives
+    ``m .. 2m-2`` vanish at the end knots, and outside the knots ``s`` is the polynomial of
+    degree ``m - 1`` that continues it). A smoothing GCVSpline (``error_variance > 0``)
+    is refused.
+    """
+
+    kind = "GCVSpline"
+
+    def __init__(self, half_order: int, x, y, error_variance: float = 0.0):
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        m = int(half_order)
+        if m < 1 or m != half_order:
+            raise ValueError(f"GCVSpline: half_order must be a positive integer, got "
+                             f"{half_order!r}")
+        if error_variance != 0.0:
+            raise ValueError(f"GCVSpline: only error_variance 0 (interpolation) is supported, "
+                             f"got {error_variance!r}")
+        if x.ndim != 1 or x.shape != y.shape or x.size < 2 * m:
+            raise ValueError(f"GCVSpline: needs matching x and y with at least {2 * m} points")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError("GCVSpline: x and y must be finite")
+        if np.any(np.diff(x) <= 0):
+            raise ValueError("GCVSpline: x values must increase strictly")
+        self.half_order, self.x, self.y = m, x, y
+        n, p = x.size, 2 * m - 1
+        # Centre and scale for conditioning; the spline is the same function.
+        self._shift, self._scale = float(x.mean()), float(np.ptp(x)) / 2.0
+        t = (x - self._shift) / self._scale
+        A = np.zeros((n + m, n + m))
+        A[:n, :n] = np.abs(t[:, None] - t[None, :]) ** p
+        V = np.vander(t, m, increasing=True)
+        A[:n, n:] = V
+        A[n:, :n] = V.T
+        sol = np.linalg.solve(A, np.r_[y, np.zeros(m)])
+        self._c, self._a, self._t = sol[:n], sol[n:], t
+
+    def _eval(self, x, order: int):
+        t = (np.asarray(x, dtype=float) - self._shift) / self._scale
+        m, p = self.half_order, 2 * self.half_order - 1
+        d = t[..., None] - self._t
+        # d^order/dt^order of |d|^p = p!/(p-order)! |d|^(p-order) sign(d)^order
+        factor = float(np.prod(np.arange(p - order + 1, p + 1))) if order else 1.0
+        radial = factor * np.abs(d) ** (p - order) * np.sign(d) ** order
+        total = radial @ self._c
+        powers = np.arange(m)
+        poly = np.zeros(m)
+        for j in range(order, m):
+            poly[j] = float(np.prod(np.arange(j - order + 1, j + 1)))
+        exps = np.maximum(powers - order, 0)
+        total = total + (poly * self._a * t[..., None] ** exps).sum(axis=-1)
+        return total / self._scale ** order
+
+    def value(self, x):
+        return self._eval(x, 0)
+
+    def derivative(self, x):
+        return self._eval(x, 1)
+
+    def scalar(self, x: float) -> tuple[float, float]:
+        return float(self._eval(x, 0)), float(self._eval(x, 1))
+
+    def curvature(self, x: float) -> float:
+        return float(self._eval(x, 2))
+
+    def to_dict(self):
+        return {"type": self.kind, "half_order": self.half_order, "x": self.x.tolist(),
+                "y": self.y.tolist()}
+
+    def __eq__(self, other):
+        return (type(self) is type(other) and self.half_order == other.half_order
+                and np.array_equal(self.x, other.x) and np.array_equal(self.y, other.y))
+
+    def __hash__(self):
+        return hash((self.kind, self.half_order, self.x.tobytes(), self.y.tobytes()))
+
+
 def multiplied(function: OsimFunction, scale: float) -> OsimFunction:
     """``scale * function``, folded exactly where the result is of the inner function's
     own type (a constant, a linear function, a scaled multiplier); a
@@ -297,4 +517,12 @@ def function_from_dict(data: dict) -> OsimFunction:
         return NaturalCubicSpline(data["x"], data["y"])
     if kind == "MultiplierFunction":
         return MultiplierFunction(function_from_dict(data["function"]), float(data["scale"]))
+    if kind == "PiecewiseLinearFunction":
+        return PiecewiseLinearFunction(data["x"], data["y"])
+    if kind == "PiecewiseConstantFunction":
+        return PiecewiseConstantFunction(data["x"], data["y"])
+    if kind == "PolynomialFunction":
+        return PolynomialFunction(data["coefficients"])
+    if kind == "GCVSpline":
+        return GCVSpline(data["half_order"], data["x"], data["y"])
     raise ValueError(f"unknown function type {kind!r}")

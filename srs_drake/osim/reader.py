@@ -6,8 +6,9 @@ frames and coordinates (default value, range, locked), muscles of any OpenSim
 muscle class (max isometric force, optimal fiber length, tendon slack length,
 pennation angle, max contraction velocity) with their paths (``PathPoint``,
 ``ConditionalPathPoint``, ``MovingPathPoint`` and the functions ``Constant``,
-``LinearFunction``, ``SimmSpline``, ``NaturalCubicSpline``, ``MultiplierFunction``),
-markers, and
+``LinearFunction``, ``PiecewiseLinearFunction``, ``PiecewiseConstantFunction``,
+``PolynomialFunction``, ``SimmSpline``, ``NaturalCubicSpline``, ``GCVSpline`` (interpolating)
+and ``MultiplierFunction`` around any of them), markers, and
 gravity. Visual elements (meshes, frame geometry, appearance) are ignored.
 
 Anything else with an effect on the mechanics (wrap objects, other joint,
@@ -28,9 +29,13 @@ import numpy as np
 
 from srs_drake.osim.functions import (
     Constant,
+    GCVSpline,
     LinearFunction,
     NaturalCubicSpline,
     OsimFunction,
+    PiecewiseConstantFunction,
+    PiecewiseLinearFunction,
+    PolynomialFunction,
     SimmSpline,
     multiplied,
 )
@@ -111,6 +116,14 @@ class _Reader:
             raise self.fail(where, f"<{tag}> must hold {size} finite numbers, got {raw!r}")
         return values
 
+    def numbers(self, element, tag: str, where: str) -> list[float]:
+        """A list of numbers of any length."""
+        raw = self.text(element, tag, where)
+        try:
+            return [float(v) for v in raw.split()]
+        except ValueError:
+            raise self.fail(where, f"<{tag}> is not a list of numbers: {raw!r}") from None
+
     def boolean(self, element, tag: str, where: str, default: bool) -> bool:
         raw = self.text(element, tag, where, "true" if default else "false").lower()
         if raw not in ("true", "false"):
@@ -137,6 +150,26 @@ class _Reader:
             try:
                 cls = SimmSpline if tag == "SimmSpline" else NaturalCubicSpline
                 return cls([float(v) for v in x], [float(v) for v in y])
+            except ValueError as err:
+                raise self.fail(here, str(err)) from None
+        if tag in ("PiecewiseLinearFunction", "PiecewiseConstantFunction"):
+            cls = PiecewiseLinearFunction if tag == "PiecewiseLinearFunction" \
+                else PiecewiseConstantFunction
+            try:
+                return cls(self.numbers(element, "x", here), self.numbers(element, "y", here))
+            except ValueError as err:
+                raise self.fail(here, str(err)) from None
+        if tag == "PolynomialFunction":
+            try:
+                return PolynomialFunction(self.numbers(element, "coefficients", here))
+            except ValueError as err:
+                raise self.fail(here, str(err)) from None
+        if tag == "GCVSpline":
+            try:
+                return GCVSpline(self.number(element, "half_order", here),
+                                 self.numbers(element, "x", here),
+                                 self.numbers(element, "y", here),
+                                 self.number(element, "error_variance", here, 0.0))
             except ValueError as err:
                 raise self.fail(here, str(err)) from None
         if tag == "MultiplierFunction":

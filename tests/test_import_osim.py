@@ -150,3 +150,23 @@ def test_model_info_and_paths_cli(capsys):
     assert "locked" in capsys.readouterr().err
     assert main(["model-info", "nomodel"]) == 2
     assert "neither a built-in model" in capsys.readouterr().err
+
+
+def test_muscle_classes_are_mapped_or_refused(tmp_path, capsys):
+    """The four mapped OpenSim muscle classes import, with the mapping recorded in
+    model.json; any other class is an error naming it (and the muscle)."""
+    base = mini_osim(tmp_path).read_text()
+    assert base.count("Thelen2003Muscle") == 2
+    for cls in ("RigidTendonMuscle", "DeGrooteFregly2016Muscle", "Millard2012EquilibriumMuscle"):
+        path = tmp_path / f"{cls}.osim"
+        path.write_text(base.replace("Thelen2003Muscle", cls))
+        out = tmp_path / cls
+        assert main(["import-osim", str(path), "--out", str(out)]) == 0
+        mapping = json.loads((out / "model.json").read_text())["muscle_class_mapping"]
+        assert list(mapping) == [cls] and "F0 = max_isometric_force" in mapping[cls]
+    made_up = tmp_path / "made_up.osim"
+    made_up.write_text(base.replace("Thelen2003Muscle", "FancyMuscle2031"))
+    with pytest.raises(ValueError, match="muscle class FancyMuscle2031 .*'quad'"):
+        read_osim(made_up)
+    assert main(["import-osim", str(made_up), "--out", str(tmp_path / "x")]) == 2
+    assert "FancyMuscle2031" in capsys.readouterr().err

@@ -19,6 +19,7 @@ import numpy as np
 from srs_drake import __version__, provenance
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.osim.drake_model import DrakeModelSpec
+from srs_drake.osim.reader import MUSCLE_CLASS_MAPPING
 from srs_drake.osim.functions import OsimFunction, function_from_dict
 from srs_drake.osim.model import OsimModel
 from srs_drake.osim.sdf import GROUND_FRAME, sdf_text
@@ -83,6 +84,9 @@ def write_model_directory(spec: DrakeModelSpec, osim: OsimModel, out_dir: Path,
         ],
         "dropped_muscles": spec.dropped_muscles,
         "skipped_elements": osim.skipped,
+        "muscle_class_mapping": {
+            cls: MUSCLE_CLASS_MAPPING[cls]
+            for cls in sorted({m.opensim_class for m in osim.muscles})},
     }
     if extra:
         meta.update(extra)

@@ -2,9 +2,11 @@
 
 What is read: bodies (mass, center of mass, inertia), joints (``CustomJoint``
 with its spatial transform, ``PinJoint``, ``WeldJoint``) with their offset
-frames and coordinates (default value, range, locked), muscles of any OpenSim
-muscle class (max isometric force, optimal fiber length, tendon slack length,
-pennation angle, max contraction velocity) with their paths (``PathPoint``,
+frames and coordinates (default value, range, locked), muscles of the classes
+in ``MUSCLE_CLASS_MAPPING`` (Millard2012Equilibrium, Thelen2003,
+DeGrooteFregly2016, RigidTendon: max isometric force, optimal fiber length,
+tendon slack length, pennation angle, max contraction velocity; any other class
+is an error naming it) with their paths (``PathPoint``,
 ``ConditionalPathPoint``, ``MovingPathPoint`` and the functions ``Constant``,
 ``LinearFunction``, ``PiecewiseLinearFunction``, ``PiecewiseConstantFunction``,
 ``PolynomialFunction``, ``SimmSpline``, ``NaturalCubicSpline``, ``GCVSpline`` (interpolating)
@@ -63,6 +65,22 @@ MUST_BE_EMPTY_SETS = ("ControllerSet", "ConstraintSet", "ContactGeometrySet", "P
 IGNORED_BODY_CHILDREN = {"mass", "mass_center", "inertia", "attached_geometry",
                          "FrameGeometry", "WrapObjectSet", "components"}
 MUSCLE_REQUIRED = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length")
+
+_COMMON_MAPPING = ("F0 = max_isometric_force [N], lM0 = optimal_fiber_length [m], lTs = "
+                   "tendon_slack_length [m], alpha0 = pennation_angle_at_optimal [rad], vmax = "
+                   "max_contraction_velocity [lM0/s] (default 10); the class's own curves, "
+                   "fiber damping and activation dynamics are replaced by srs-drake's De Groote "
+                   "2016 muscle with a compliant tendon (kT 35) and SRS")
+MUSCLE_CLASS_MAPPING: dict[str, str] = {
+    "Millard2012EquilibriumMuscle": _COMMON_MAPPING + " (ignore_tendon_compliance is not "
+                                    "honoured: the tendon is always compliant)",
+    "Thelen2003Muscle": _COMMON_MAPPING + " (Thelen's FmaxTendonStrain and KshapeActive are "
+                        "not used)",
+    "DeGrooteFregly2016Muscle": _COMMON_MAPPING + " (OpenSim's DGF curves differ slightly; "
+                                "curve set opensim4.6 reproduces its tendon and passive curves)",
+    "RigidTendonMuscle": _COMMON_MAPPING + " (its rigid tendon becomes a compliant one)",
+}
+"""The OpenSim muscle classes the importer maps, and how; any other class is an error."""
 
 
 class OsimImportError(ValueError):
@@ -418,6 +436,10 @@ class _Reader:
             path = element.find("GeometryPath")
             if path is None or any(element.find(t) is None for t in MUSCLE_REQUIRED):
                 self.unsupported(here, f"force element {element.tag} (not a muscle)")
+                continue
+            if element.tag not in MUSCLE_CLASS_MAPPING:
+                self.unsupported(here, f"muscle class {element.tag} (muscle {name!r}; known "
+                                 f"classes: {', '.join(MUSCLE_CLASS_MAPPING)})")
                 continue
             for wrap in self.objects(path.find("PathWrapSet")):
                 self.unsupported(f"{here}/GeometryPath/PathWrapSet/objects/{wrap.tag}"

@@ -19,9 +19,9 @@ import numpy as np
 from srs_drake import __version__, provenance
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.osim.drake_model import DrakeModelSpec
-from srs_drake.osim.reader import MUSCLE_CLASS_MAPPING
 from srs_drake.osim.functions import OsimFunction, function_from_dict
 from srs_drake.osim.model import OsimModel
+from srs_drake.osim.reader import MUSCLE_CLASS_MAPPING
 from srs_drake.osim.sdf import GROUND_FRAME, sdf_text
 
 FORMAT = "srs-drake model 1"

@@ -101,7 +101,22 @@ def test_skip_unsupported_warns_and_lists(tmp_path):
         model = read_osim(path, skip_unsupported=True)
     assert len(model.skipped) == 2
     assert any("CoordinateLimitForce[limit]" in s for s in model.skipped)
-    assert [m.name for m in model.muscles] == ["quad"]
+    # A wrap would change the muscle's path: the whole muscle is left out, never kept with
+    # part of its geometry.
+    assert model.muscles == []
+    assert any("WrapCylinder" in s and "whole muscle is left out" in s for s in model.skipped)
+
+
+def test_skipping_never_changes_a_kept_joint(tmp_path):
+    """A function that shapes a joint cannot be skipped: an error even with
+    --skip-unsupported."""
+    text = mini_osim(tmp_path).read_text().replace(
+        '<SimmSpline name="function"><x>-2 -1 0 0.2</x><y>0.004 0.002 -0.003 -0.004</y>'
+        '</SimmSpline>', '<StepFunction name="function"/>')
+    path = tmp_path / "step.osim"
+    path.write_text(text)
+    with pytest.raises(OsimImportError, match="StepFunction is not supported .*geometry"):
+        read_osim(path, skip_unsupported=True)
 
 
 def test_bad_values_name_the_element(tmp_path):

@@ -87,6 +87,14 @@ class OsimImportError(ValueError):
     """An .osim file that cannot be read, or holds something unsupported."""
 
 
+class _WholeMuscleError(Exception):
+    """Something in a muscle's path that srs-drake cannot represent."""
+
+    def __init__(self, where: str, what: str):
+        super().__init__(where, what)
+        self.where, self.what = where, what
+
+
 class _Reader:
     def __init__(self, path: Path, skip_unsupported: bool):
         self.path = path
@@ -196,8 +204,9 @@ class _Reader:
                 raise self.fail(here, "<MultiplierFunction> has no <function>")
             return multiplied(self.function_child(inner, here),
                               self.number(element, "scale", here))
-        self.unsupported(here, f"function type {tag}")
-        return None
+        raise self.fail(here, f"function type {tag} is not supported by srs-drake; it shapes "
+                              "a joint or a muscle path, so leaving it out (--skip-unsupported) "
+                              "would change the model's geometry")
 
     def function_child(self, element, where: str) -> OsimFunction:
         """The single function element inside ``element`` (any tag)."""
@@ -312,14 +321,15 @@ class _Reader:
             name = element.get("name", "")
             here = f"{where}/JointSet/objects/{element.tag}[{name}]"
             if element.tag not in SUPPORTED_JOINTS:
-                self.unsupported(here, f"joint type {element.tag}")
-                continue
+                raise self.fail(here, f"joint type {element.tag} is not supported by srs-drake "
+                                      f"(supported: {', '.join(SUPPORTED_JOINTS)}); leaving the "
+                                      "joint out would change the model")
             frames = {}
             for f in element.findall("frames/*"):
                 fhere = f"{here}/frames/{f.tag}[{f.get('name')}]"
                 if f.tag != "PhysicalOffsetFrame":
-                    self.unsupported(fhere, f"frame type {f.tag}")
-                    continue
+                    raise self.fail(fhere, f"frame type {f.tag} is not supported by srs-drake; "
+                                           "leaving it out would change the joint")
                 frames[f.get("name")] = Frame(
                     name=f.get("name"),
                     body=self.body_of(self.text(f, "socket_parent", fhere), bodies, fhere),
@@ -419,8 +429,7 @@ class _Reader:
             location = np.array([float(f.value(d)) for f, d in zip(fns, defaults)])
             return PathPoint(name, "moving", body, location, moving_coordinates=tuple(coords),
                              functions=tuple(fns))
-        self.unsupported(here, f"path point type {element.tag}")
-        return None
+        raise _WholeMuscleError(here, f"path point type {element.tag}")
 
     def _coordinate(self, ref: str, coordinates, where: str) -> str:
         name = ref.strip().rsplit("/", 1)[-1]
@@ -441,16 +450,21 @@ class _Reader:
                 self.unsupported(here, f"muscle class {element.tag} (muscle {name!r}; known "
                                  f"classes: {', '.join(MUSCLE_CLASS_MAPPING)})")
                 continue
-            for wrap in self.objects(path.find("PathWrapSet")):
-                self.unsupported(f"{here}/GeometryPath/PathWrapSet/objects/{wrap.tag}"
-                                 f"[{wrap.get('name', '')}]", "a wrap object on a muscle path")
-            points = []
-            pset = path.find("PathPointSet")
-            for p in self.objects(pset):
-                point = self.read_path_point(p, f"{here}/GeometryPath/PathPointSet/objects",
-                                             bodies, coordinates)
-                if point is not None:
-                    points.append(point)
+            try:
+                for wrap in self.objects(path.find("PathWrapSet")):
+                    raise _WholeMuscleError(f"{here}/GeometryPath/PathWrapSet/objects/{wrap.tag}"
+                                       f"[{wrap.get('name', '')}]", "a wrap object on the path")
+                points = []
+                for p in self.objects(path.find("PathPointSet")):
+                    point = self.read_path_point(p, f"{here}/GeometryPath/PathPointSet/objects",
+                                                 bodies, coordinates)
+                    if point is not None:
+                        points.append(point)
+            except _WholeMuscleError as problem:
+                # Never a muscle with part of its path: the whole muscle, or an error.
+                self.unsupported(problem.where, f"{problem.what} of muscle {name!r} (with "
+                                 "--skip-unsupported the whole muscle is left out)")
+                continue
             if len(points) < 2:
                 raise self.fail(here, f"path has {len(points)} point(s); at least 2 needed")
             applies = True

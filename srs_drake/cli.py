@@ -124,7 +124,18 @@ def _add_fit(sub) -> None:
                    "_Length.sto and _MomentArm_<coord>.sto)")
     p.add_argument("--model", default="standing2d", help="standing2d, leg3d or a model folder")
     p.add_argument("--window", type=float, default=0.05, metavar="SECONDS",
-                   help="window after the trial's start (default 0.05 s)")
+                   help="window length (default 0.05 s)")
+    p.add_argument("--start", type=float, default=None, metavar="SECONDS",
+                   help="window start in the trial's time (default: its first sample)")
+    p.add_argument("--id", default=None, metavar="FILE",
+                   help="the Inverse Dynamics .sto of a folder trial (when it holds several)")
+    p.add_argument("--lengths", default=None, metavar="FILE",
+                   help="the Muscle Analysis _Length.sto of a folder trial")
+    p.add_argument("--moment-arms", nargs="+", default=None, metavar="FILE",
+                   help="the Muscle Analysis _MomentArm_<coordinate>.sto files of a folder "
+                   "trial")
+    p.add_argument("--ik", default=None, metavar="FILE",
+                   help="the Inverse Kinematics .mot of a folder trial")
     p.add_argument("--no-srs", action="store_true", help="plain Hill muscles")
     p.add_argument("--tendon-stiffness-scale", type=float, default=1.0, metavar="X")
     group = p.add_mutually_exclusive_group()
@@ -138,10 +149,13 @@ def _add_fit(sub) -> None:
 def _run_fit(args) -> int:
     from srs_drake.fit.run import FitRequest, run_fit, write_fit_outputs
 
+    files = {"id": args.id, "lengths": args.lengths, "moment_arms": args.moment_arms,
+             "ik": args.ik}
     request = FitRequest(trial=str(args.trial), model=args.model, window=args.window,
                          srs=not args.no_srs,
                          tendon_stiffness_scale=args.tendon_stiffness_scale,
-                         weight=args.weight)
+                         weight=args.weight, start=args.start,
+                         files={k: v for k, v in files.items() if v} or None)
     outcome = run_fit(request, progress=lambda m: print(f"[srs-drake fit] {m}",
                                                         file=sys.stderr, flush=True))
     paths = write_fit_outputs(outcome, args.out)

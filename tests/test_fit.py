@@ -333,3 +333,49 @@ def test_fit_on_opensim_files(tmp_path):
     assert outcome.solution.status == "converged"
     assert outcome.solution.snopt.success
     assert np.all(np.isfinite(outcome.solution.rmse))
+
+
+def test_ambiguous_folder_lists_candidates_and_files_choose(tmp_path, standing):
+    """Two candidates for one role are an error listing them; explicit files choose. A
+    ground-reaction .mot (no coordinate columns) is not taken for the IK."""
+    names = standing.muscle_names
+    folder = _copy(tmp_path)
+    shutil.copy(folder / "id.sto", folder / "id_unfiltered.sto")
+    with pytest.raises(TrialFileError, match=r"2 candidate Inverse Dynamics files: id.sto, "
+                                             r"id_unfiltered.sto; choose one with --id"):
+        load_opensim_trial(folder, names, COORDS)
+    trial = load_opensim_trial(folder, names, COORDS, files={"id": "id_unfiltered.sto"})
+    assert trial.meta["files"][0]["file"].endswith("id_unfiltered.sto")
+    length = next(folder.glob("*_Length.sto"))
+    shutil.copy(length, folder / "other_MuscleAnalysis_Length.sto")
+    with pytest.raises(TrialFileError, match=r"2 candidate Muscle Analysis length files: .*"
+                                             r"--lengths"):
+        load_opensim_trial(folder, names, COORDS, files={"id": "id.sto"})
+    (folder / "walk_grf.mot").write_text(
+        "walk_grf.mot\nversion=1\nnRows=2\nnColumns=3\ninDegrees=no\nendheader\n"
+        "time\tground_force_vx\tground_force_vy\n0\t1\t2\n0.1\t1\t2\n")
+    trial = load_opensim_trial(folder, names, COORDS,
+                               files={"id": "id.sto", "lengths": length.name})
+    assert "knee_angle_r" in trial.kinematics  # from ik.mot, not walk_grf.mot
+    roles = {r["role"]: r for r in trial.meta["files"]}
+    assert roles["inverse kinematics"]["file"].endswith("ik.mot")
+    import hashlib
+
+    assert roles["inverse dynamics"]["sha256"] == hashlib.sha256(
+        (folder / "id.sto").read_bytes()).hexdigest()
+
+
+def test_window_start_and_tolerance(standing):
+    """--start places the window inside the trial; a window ending within a hundredth of a
+    sample of the trial's end fits, a longer one is refused with the spans in full."""
+    trial = load_opensim_trial(TRIAL_DIR, standing.muscle_names, COORDS)
+    params = standing.muscle_parameters
+    late = ActivationProblem(trial, params, FitOptions(window=0.05, start=0.04))
+    assert late.times[0] == pytest.approx(0.04) and late.times[-1] == pytest.approx(0.09)
+    np.testing.assert_allclose(late.id_torques[0],
+                               trial.resample(np.array([0.04, 0.05])).id_torques[0])
+    edge = ActivationProblem(trial, params, FitOptions(window=0.1 + 5e-6))
+    assert edge.times[-1] == trial.time[-1]
+    with pytest.raises(ValueError, match=r"covers 0.0 to 0.1 s; the window 0.1 s from 0.02 s "
+                                         r"needs 0.02 to 0.12000000000000001 s"):
+        ActivationProblem(trial, params, FitOptions(window=0.1, start=0.02))

@@ -97,23 +97,3 @@ def read_table(path: str | Path, require_in_degrees: bool = True) -> OpenSimTabl
         k = int(np.flatnonzero(np.diff(t) <= 0)[0])
         raise TrialFileError(f"{path}: column 'time' does not increase after {t[k]:g}")
     return OpenSimTable(path, lines[0].strip(), header, tuple(labels[1:]), t, data[:, 1:])
-
-
-def check_same_time_grid(tables: list[OpenSimTable], tolerance: float = 1e-9) -> np.ndarray:
-    """The common time column; ``TrialFileError`` naming both files if they differ."""
-    first = tables[0]
-    for other in tables[1:]:
-        if other.time.shape != first.time.shape or np.max(np.abs(other.time - first.time)) \
-                > tolerance:
-            raise TrialFileError(
-                f"time grids differ: {first.path.name} has {first.time.size} rows from "
-                f"{first.time[0]:g} to {first.time[-1]:g} s, {other.path.name} has "
-                f"{other.time.size} rows from {other.time[0]:g} to {other.time[-1]:g} s")
-    return first.time
-
-
-def to_radians(table: OpenSimTable, label: str, rotational: bool) -> np.ndarray:
-    values = table.column(label)
-    return np.radians(values) if (rotational and table.in_degrees) else values
-
-

@@ -90,6 +90,7 @@ class FitOptions:
     srs_smoothing_width: float = 1e-4
     major_iterations_limit: int = 3000
     curve_set: str | None = None  # None: the model's
+    start: float | None = None  # s, the window's start in the trial's time; None: its first
 
     def __post_init__(self) -> None:
         for name in ("window", "knot_interval", "tendon_stiffness_scale", "max_activation",
@@ -176,11 +177,17 @@ class ActivationProblem:
             srs_smoothing_width=options.srs_smoothing_width, curve_set=options.curve_set)
         h = options.knot_interval
         M = int(round(options.window / h)) + 1
-        t0 = trial.time[0]
+        t0 = trial.time[0] if options.start is None else float(options.start)
         times = t0 + h * np.arange(M)
-        if times[-1] > trial.time[-1] + 1e-9:
-            raise ValueError(f"trial {trial.label} lasts {trial.time[-1] - t0:g} s, shorter "
-                             f"than the window {options.window:g} s")
+        # A window that starts or ends within a hundredth of a sample of the trial's ends
+        # fits it (OpenSim's times are rounded to the file's digits).
+        tolerance = 0.01 * float(np.median(np.diff(trial.time)))
+        if times[0] < trial.time[0] - tolerance or times[-1] > trial.time[-1] + tolerance:
+            raise ValueError(
+                f"trial {trial.label} covers {float(trial.time[0])!r} to "
+                f"{float(trial.time[-1])!r} s; the window {options.window:g} s from {t0!r} s "
+                f"needs {float(times[0])!r} to {float(times[-1])!r} s")
+        times = np.clip(times, trial.time[0], trial.time[-1])
         data = trial.resample(times)
         self.times, self.M, self.h = times, M, h
         self.lmt_rec = data.mtu_length

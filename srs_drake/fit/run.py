@@ -28,6 +28,8 @@ class FitRequest:
     tendon_stiffness_scale: float = 1.0
     weight: float | None = None  # None: trade-off sweep
     check_consistency: bool = True
+    start: float | None = None  # s in the trial's time; None: its first sample
+    files: dict | None = None  # explicit trial files: id, lengths, moment_arms (list), ik
 
 
 @dataclasses.dataclass
@@ -90,7 +92,8 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
         return _synthetic(request.trial, description.name, max(0.1, request.window))
     coords = fit_coordinates(description)
     rotational = {c.name: c.motion_type == "rotational" for c in description.coordinates}
-    return load_opensim_trial(request.trial, description.muscle_names, coords, rotational)
+    return load_opensim_trial(request.trial, description.muscle_names, coords, rotational,
+                              files=request.files)
 
 
 def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict:
@@ -113,7 +116,8 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
     description = load_model_description(request.model)
     trial = load_trial(request, description)
     options = FitOptions(window=request.window, srs=request.srs,
-                         tendon_stiffness_scale=request.tendon_stiffness_scale)
+                         tendon_stiffness_scale=request.tendon_stiffness_scale,
+                         start=request.start)
     problem = ActivationProblem(trial, description.muscle_parameters, options)
     if request.weight is None:
         tradeoff = sweep(problem, progress=progress)
@@ -136,6 +140,8 @@ def summary(outcome: FitOutcome) -> dict:
         "synthetic": trial.synthetic,
         "trial_description": trial.description,
         "trial_torques": trial.torque_label,
+        "trial_files": trial.meta.get("files"),
+        "window_s": [float(outcome.problem.times[0]), float(outcome.problem.times[-1])],
         "model": outcome.request.model,
         "request": dataclasses.asdict(outcome.request),
         "rmse_nm": rmse,

@@ -18,13 +18,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from srs_drake.fit.opensim_files import (
-    OpenSimTable,
-    TrialFileError,
-    check_same_time_grid,
-    read_table,
-    to_radians,
-)
+from srs_drake.fit.opensim_files import OpenSimTable, TrialFileError, read_table
 
 
 @dataclasses.dataclass
@@ -126,67 +120,164 @@ def _spline(t, values):
 # -- OpenSim files ------------------------------------------------------------
 
 
-def _find(folder: Path, pattern: str, what: str) -> list[Path]:
-    found = sorted(folder.glob(pattern))
-    if not found:
-        raise TrialFileError(f"{folder}: no {what} file ({pattern})")
-    return found
+GRID_TOLERANCE = 0.01
+"""Time grids are one grid when they agree within this fraction of the ID file's sampling
+interval (OpenSim's filtered ID times differ from the IK's by about 1e-6 s)."""
 
 
-def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: Sequence[str],
-                       rotational: dict[str, bool] | None = None) -> Trial:
-    """A trial from a folder of OpenSim outputs.
+def _one(candidates: list[Path], folder: Path, role: str, option: str) -> Path | None:
+    """The single candidate file for a role; an error listing them when there are more."""
+    if len(candidates) > 1:
+        raise TrialFileError(
+            f"{folder}: {len(candidates)} candidate {role} files: "
+            f"{', '.join(p.name for p in candidates)}; choose one with {option}")
+    return candidates[0] if candidates else None
 
-    Inverse Dynamics: a ``.sto`` with ``<coordinate>_moment`` (or ``_force``) columns;
-    Muscle Analysis: ``*_Length.sto`` and ``*_MomentArm_<coordinate>.sto``;
-    kinematics (optional): an Inverse Kinematics ``.mot``. All must share one time
-    grid. ``rotational`` says which coordinates are angles (default: all).
-    """
+
+def _is_analysis_output(path: Path) -> bool:
+    return "_MuscleAnalysis_" in path.name or path.name.endswith(("_Length.sto",))
+
+
+def trial_files(folder: str | Path, coordinates: Sequence[str],
+                chosen: dict | None = None) -> dict:
+    """The files of a trial folder by role: ``id``, ``lengths``, ``moment_arms``
+    (coordinate -> file) and ``ik`` (or None). ``chosen`` overrides any role with explicit
+    paths (``moment_arms``: a list of ``*_MomentArm_<coordinate>.sto`` files). A role with
+    two candidates is an error listing them."""
     folder = Path(folder)
-    if not folder.is_dir():
+    chosen = {k: v for k, v in (chosen or {}).items() if v}
+    if not folder.is_dir() and set(chosen) < {"id", "lengths", "moment_arms"}:
         raise TrialFileError(f"{folder}: not a folder of OpenSim trial files")
-    lengths = read_table(_find(folder, "*_Length.sto", "Muscle Analysis length")[0])
-    arms: dict[str, OpenSimTable] = {}
+
+    def given(path) -> Path:
+        path = Path(path)
+        path = path if path.is_absolute() or path.exists() else folder / path
+        if not path.is_file():
+            raise TrialFileError(f"{path}: no such file")
+        return path
+
+    files: dict = {}
+    if "lengths" in chosen:
+        files["lengths"] = given(chosen["lengths"])
+    else:
+        files["lengths"] = _one(sorted(folder.glob("*_Length.sto")), folder,
+                                "Muscle Analysis length", "--lengths")
+        if files["lengths"] is None:
+            raise TrialFileError(f"{folder}: no Muscle Analysis length file (*_Length.sto)")
+    explicit_arms = {}
+    for path in map(given, chosen.get("moment_arms", ())):
+        coordinate = next((c for c in coordinates if path.name.endswith(f"_MomentArm_{c}.sto")),
+                          None)
+        if coordinate is None:
+            raise TrialFileError(f"{path}: not a moment-arm file of any of the coordinates "
+                                 f"{', '.join(coordinates)} (*_MomentArm_<coordinate>.sto)")
+        explicit_arms[coordinate] = path
+    files["moment_arms"] = {}
     for c in coordinates:
-        path = folder.glob(f"*_MomentArm_{c}.sto")
-        path = next(iter(sorted(path)), None)
+        path = explicit_arms.get(c) or _one(sorted(folder.glob(f"*_MomentArm_{c}.sto")),
+                                            folder, f"{c} moment-arm", "--moment-arms")
         if path is None:
             raise TrialFileError(f"{folder}: no Muscle Analysis moment-arm file for coordinate "
                                  f"{c!r} (*_MomentArm_{c}.sto)")
-        arms[c] = read_table(path)
-    id_table = None
-    for path in sorted(folder.glob("*.sto")):
-        if "_MuscleAnalysis_" in path.name or path.name.endswith("_Length.sto"):
-            continue
-        table = read_table(path)
-        if any(label.endswith(("_moment", "_force")) for label in table.labels):
-            id_table = table
-            break
-    if id_table is None:
-        raise TrialFileError(f"{folder}: no Inverse Dynamics file (a .sto with "
-                             "<coordinate>_moment columns)")
-    ik_paths = sorted(folder.glob("*.mot"))
-    ik = read_table(ik_paths[0]) if ik_paths else None
-    tables = [t for t in (id_table, lengths, *arms.values(), ik) if t is not None]
-    time = check_same_time_grid(tables)
+        files["moment_arms"][c] = path
+    if "id" in chosen:
+        files["id"] = given(chosen["id"])
+    else:
+        candidates = [p for p in sorted(folder.glob("*.sto")) if not _is_analysis_output(p)
+                      and any(label.endswith(("_moment", "_force"))
+                              for label in read_table(p, require_in_degrees=False).labels)]
+        files["id"] = _one(candidates, folder, "Inverse Dynamics", "--id")
+        if files["id"] is None:
+            raise TrialFileError(f"{folder}: no Inverse Dynamics file (a .sto with "
+                                 "<coordinate>_moment columns)")
+    if "ik" in chosen:
+        files["ik"] = given(chosen["ik"])
+    else:
+        # Motion files of these coordinates (a ground-reaction .mot has none of them).
+        candidates = [p for p in sorted(folder.glob("*.mot"))
+                      if set(read_table(p, require_in_degrees=False).labels) & set(coordinates)]
+        files["ik"] = _one(candidates, folder, "Inverse Kinematics", "--ik")
+    return files
+
+
+def _on_grid(table: OpenSimTable, grid: np.ndarray, tolerance: float, reference: OpenSimTable
+             ) -> np.ndarray:
+    """The table's data on ``grid``: as read when its times are the grid within
+    ``tolerance``, else by cubic interpolation (continuous second derivative); an error
+    when it does not cover the grid."""
+    t = table.time
+    if t.size == grid.size and np.max(np.abs(t - grid)) <= tolerance:
+        return table.data
+    if t[0] > grid[0] + tolerance or t[-1] < grid[-1] - tolerance:
+        raise TrialFileError(
+            f"time grids differ: {reference.path.name} has {grid.size} rows from "
+            f"{float(grid[0])!r} to {float(grid[-1])!r} s, {table.path.name} has {t.size} rows "
+            f"from {float(t[0])!r} to {float(t[-1])!r} s, which does not cover it (tolerance "
+            f"{tolerance:.3g} s)")
+    inside = np.clip(grid, t[0], t[-1])
+    spline = _spline(t, table.data)
+    return np.array([spline.value(x).ravel() for x in inside])
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: Sequence[str],
+                       rotational: dict[str, bool] | None = None,
+                       files: dict | None = None) -> Trial:
+    """A trial from a folder of OpenSim outputs (``trial_files`` finds them).
+
+    Inverse Dynamics: a ``.sto`` with ``<coordinate>_moment`` (or ``_force``) columns;
+    Muscle Analysis: ``*_Length.sto`` and ``*_MomentArm_<coordinate>.sto``; kinematics
+    (optional): an Inverse Kinematics ``.mot``. The trial's time grid is the ID file's;
+    files on another grid (another rate, OpenSim's filtered ID times) are interpolated
+    onto it, and a file that does not cover it is an error giving both spans in full
+    precision. ``rotational`` says which coordinates are angles (default: all).
+    ``meta["files"]`` records every file read, with its role and sha256.
+    """
+    folder = Path(folder)
+    paths = trial_files(folder, coordinates, files)
+    id_table = read_table(paths["id"])
+    lengths = read_table(paths["lengths"])
+    arms = {c: read_table(p) for c, p in paths["moment_arms"].items()}
+    ik = read_table(paths["ik"]) if paths["ik"] is not None else None
+    grid = id_table.time
+    tolerance = GRID_TOLERANCE * float(np.median(np.diff(grid)))
+
+    def columns(table: OpenSimTable, labels: Sequence[str]) -> np.ndarray:
+        for label in labels:
+            table.column(label)  # the error names the file and the column
+        data = _on_grid(table, grid, tolerance, id_table)
+        return np.column_stack([data[:, table.labels.index(label)] for label in labels])
+
+    torque_labels = [f"{c}_moment" if id_table.has(f"{c}_moment") else f"{c}_force"
+                     for c in coordinates]
+    torques = columns(id_table, torque_labels)
+    mtu = columns(lengths, muscles)
+    moment_arms = np.stack([columns(arms[c], muscles) for c in coordinates], axis=2)
     rotational = rotational or {}
-    torques = []
-    for c in coordinates:
-        label = f"{c}_moment" if id_table.has(f"{c}_moment") else f"{c}_force"
-        torques.append(id_table.column(label))
-    mtu = np.column_stack([lengths.column(m) for m in muscles])
-    moment_arms = np.stack([np.column_stack([arms[c].column(m) for c in coordinates])
-                            for m in muscles], axis=1)
     kinematics = {}
     if ik is not None:
-        for c in ik.labels:
-            kinematics[c] = to_radians(ik, c, rotational.get(c, not c.endswith(("_tx", "_ty",
-                                                                              "_tz"))))
+        data = _on_grid(ik, grid, tolerance, id_table)
+        for j, c in enumerate(ik.labels):
+            values = data[:, j]
+            if rotational.get(c, not c.endswith(("_tx", "_ty", "_tz"))) and ik.in_degrees:
+                values = np.radians(values)
+            kinematics[c] = values
+    records = [{"role": role, "file": str(path), "sha256": _sha256(Path(path))}
+               for role, path in (("inverse dynamics", paths["id"]),
+                                  ("muscle analysis lengths", paths["lengths"]),
+                                  *((f"muscle analysis moment arms {c}", p)
+                                    for c, p in paths["moment_arms"].items()),
+                                  ("inverse kinematics", paths["ik"])) if path is not None]
     return Trial(name=folder.name, synthetic=False,
-                 description=f"OpenSim files in {folder}", time=time, coordinates=coordinates,
-                 id_torques=np.column_stack(torques), muscles=tuple(muscles), mtu_length=mtu,
+                 description=f"OpenSim files in {folder}", time=grid, coordinates=coordinates,
+                 id_torques=torques, muscles=tuple(muscles), mtu_length=mtu,
                  moment_arms=moment_arms, kinematics=kinematics,
-                 meta={"files": [str(t.path.name) for t in tables]})
+                 meta={"files": records, "grid_tolerance_s": tolerance})
 
 
 # -- from kinematics, with the package's model --------------------------------

@@ -136,6 +136,11 @@ def _add_fit(sub) -> None:
                    "trial")
     p.add_argument("--ik", default=None, metavar="FILE",
                    help="the Inverse Kinematics .mot of a folder trial")
+    p.add_argument("--max-activation", type=float, default=0.3, metavar="A",
+                   help="upper bound of the activations (default 0.3, SPEC 5; the lower bound "
+                   "is each muscle's minimum activation, 0.01)")
+    p.add_argument("--length-tolerance-mm", type=float, default=0.5, metavar="MM",
+                   help="how far the MTU lengths may move from the recording (default 0.5 mm)")
     p.add_argument("--no-srs", action="store_true", help="plain Hill muscles")
     p.add_argument("--tendon-stiffness-scale", type=float, default=1.0, metavar="X")
     group = p.add_mutually_exclusive_group()
@@ -155,6 +160,8 @@ def _run_fit(args) -> int:
                          srs=not args.no_srs,
                          tendon_stiffness_scale=args.tendon_stiffness_scale,
                          weight=args.weight, start=args.start,
+                         max_activation=args.max_activation,
+                         length_tolerance_mm=args.length_tolerance_mm,
                          files={k: v for k, v in files.items() if v} or None)
     outcome = run_fit(request, progress=lambda m: print(f"[srs-drake fit] {m}",
                                                         file=sys.stderr, flush=True))
@@ -175,6 +182,11 @@ def _run_fit(args) -> int:
         f"{c} {v:.4f}" for c, v in zip(outcome.trial.coordinates, s.rmse))
           + f", mean {float(np.mean(s.rmse)):.4f}")
     print(f"mean activation {float(np.mean(s.activations)):.4f}")
+    from srs_drake.fit.run import active_bounds
+
+    bounds = active_bounds(outcome)
+    print(f"active bounds ({len(bounds)} of {len(outcome.trial.muscles)} muscles): "
+          + ("; ".join(f"{m}: {', '.join(b)}" for m, b in bounds.items()) or "none"))
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return 0
 

@@ -379,3 +379,26 @@ def test_window_start_and_tolerance(standing):
     with pytest.raises(ValueError, match=r"covers 0.0 to 0.1 s; the window 0.1 s from 0.02 s "
                                          r"needs 0.02 to 0.12000000000000001 s"):
         ActivationProblem(trial, params, FitOptions(window=0.1, start=0.02))
+
+
+def test_bounds_are_options_and_active_bounds_are_reported(tmp_path, capsys):
+    """--max-activation and --length-tolerance-mm reach the problem; every bound active at
+    the solution is named per muscle on stdout and in summary.json."""
+    out = tmp_path / "fit"
+    assert main(["fit", "--trial", "opensim-backward", "--no-srs", "--weight", "0", "--window",
+                 "0.05", "--max-activation", "0.2", "--length-tolerance-mm", "0.3", "--out",
+                 str(out)]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["bounds"] == {"activation": [0.01, 0.2], "mtu_length_tolerance_mm": 0.3}
+    active = summary["active_bounds"]
+    floor = [m for m, a in summary["activations"].items() if a <= 0.01 + 1e-6]
+    assert floor and all(any("minimum" in b for b in active[m]) for m in floor)
+    offsets = summary["mtu_length_offsets_mm"]
+    assert max(abs(v) for v in offsets.values()) <= 0.3 + 1e-9
+    at_tolerance = [m for m, v in offsets.items() if abs(v) >= 0.3 - 1e-6]
+    assert all(any("0.3 mm" in b for b in active[m]) for m in at_tolerance)
+    assert f"active bounds ({len(active)} of 9 muscles)" in printed
+    assert summary["request"]["max_activation"] == 0.2
+    with pytest.raises(ValueError, match="max_activation must be at most 1"):
+        FitOptions(max_activation=1.5)

@@ -98,6 +98,8 @@ class FitOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
+        if self.max_activation > 1.0:
+            raise ValueError(f"max_activation must be at most 1, got {self.max_activation!r}")
         if self.knot_interval > self.window:
             raise ValueError("knot_interval is longer than the window")
 

@@ -29,6 +29,8 @@ class FitRequest:
     weight: float | None = None  # None: trade-off sweep
     check_consistency: bool = True
     start: float | None = None  # s in the trial's time; None: its first sample
+    max_activation: float = 0.3  # SPEC 5
+    length_tolerance_mm: float = 0.5  # SPEC 5: |lMT - recorded lMT| bound
     files: dict | None = None  # explicit trial files: id, lengths, moment_arms (list), ik
 
 
@@ -117,7 +119,8 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
     trial = load_trial(request, description)
     options = FitOptions(window=request.window, srs=request.srs,
                          tendon_stiffness_scale=request.tendon_stiffness_scale,
-                         start=request.start)
+                         start=request.start, max_activation=request.max_activation,
+                         mtu_length_tolerance=request.length_tolerance_mm * 1e-3)
     problem = ActivationProblem(trial, description.muscle_parameters, options)
     if request.weight is None:
         tradeoff = sweep(problem, progress=progress)
@@ -129,6 +132,32 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
         solution = problem.solve(request.weight)
     consistency = consistency_check(problem, solution) if request.check_consistency else None
     return FitOutcome(request, trial, problem, solution, tradeoff, consistency)
+
+
+BOUND_TOLERANCE = 1e-6  # activation, and mm of MTU-length offset
+
+
+def active_bounds(outcome: FitOutcome) -> dict[str, list[str]]:
+    """Per muscle, the bounds its solution sits on (within ``BOUND_TOLERANCE``):
+    ``activation at minimum``/``maximum``, ``MTU length +tol``/``-tol``."""
+    s, problem = outcome.solution, outcome.problem
+    a_min = np.asarray(problem.p.min_activation, dtype=float)
+    a_max = problem.options.max_activation
+    tol_mm = problem.options.mtu_length_tolerance * 1e3
+    out: dict[str, list[str]] = {}
+    for i, m in enumerate(outcome.trial.muscles):
+        found = []
+        if s.activations[i] <= a_min[i] + BOUND_TOLERANCE:
+            found.append(f"activation at its minimum {a_min[i]:g}")
+        if s.activations[i] >= a_max - BOUND_TOLERANCE:
+            found.append(f"activation at the maximum {a_max:g}")
+        if s.mtu_offset_mm[i] >= tol_mm - BOUND_TOLERANCE:
+            found.append(f"MTU length +{tol_mm:g} mm from the recording")
+        if s.mtu_offset_mm[i] <= -tol_mm + BOUND_TOLERANCE:
+            found.append(f"MTU length -{tol_mm:g} mm from the recording")
+        if found:
+            out[m] = found
+    return out
 
 
 def summary(outcome: FitOutcome) -> dict:
@@ -155,6 +184,11 @@ def summary(outcome: FitOutcome) -> dict:
         "activations": dict(zip(trial.muscles, s.activations.tolist())),
         "mtu_length_offsets_mm": dict(zip(trial.muscles, s.mtu_offset_mm.tolist())),
         "min_tendon_force_N": dict(zip(trial.muscles, s.min_tendon_force.tolist())),
+        "bounds": {"activation": [float(np.min(outcome.problem.p.min_activation)),
+                                  outcome.problem.options.max_activation],
+                   "mtu_length_tolerance_mm": outcome.problem.options.mtu_length_tolerance
+                   * 1e3},
+        "active_bounds": active_bounds(outcome),
         "tracking_cost": s.tracking_cost,
         "effort": s.effort,
         "consistency": outcome.consistency,

@@ -139,6 +139,10 @@ def _add_fit(sub) -> None:
     p.add_argument("--max-activation", type=float, default=0.3, metavar="A",
                    help="upper bound of the activations (default 0.3, SPEC 5; the lower bound "
                    "is each muscle's minimum activation, 0.01)")
+    p.add_argument("--onset", choices=("isometric", "steady"), default="isometric",
+                   help="state at the window's start: isometric fibers (default; quiet "
+                   "standing before a perturbation) or steady tendon force, fibers moving with "
+                   "the MTUs (walking and other moving trials)")
     p.add_argument("--length-tolerance-mm", type=float, default=0.5, metavar="MM",
                    help="how far the MTU lengths may move from the recording (default 0.5 mm)")
     p.add_argument("--no-srs", action="store_true", help="plain Hill muscles")
@@ -160,7 +164,7 @@ def _run_fit(args) -> int:
                          srs=not args.no_srs,
                          tendon_stiffness_scale=args.tendon_stiffness_scale,
                          weight=args.weight, start=args.start,
-                         max_activation=args.max_activation,
+                         max_activation=args.max_activation, onset=args.onset,
                          length_tolerance_mm=args.length_tolerance_mm,
                          files={k: v for k, v in files.items() if v} or None)
     outcome = run_fit(request, progress=lambda m: print(f"[srs-drake fit] {m}",

@@ -402,3 +402,24 @@ def test_bounds_are_options_and_active_bounds_are_reported(tmp_path, capsys):
     assert summary["request"]["max_activation"] == 0.2
     with pytest.raises(ValueError, match="max_activation must be at most 1"):
         FitOptions(max_activation=1.5)
+
+
+def test_onset_isometric_warns_on_a_moving_trial_and_steady_fits_it(standing):
+    """The fixture trial moves at t0 (ankles oscillating at 10 Hz): an isometric onset
+    warns naming the muscles; a steady onset starts with dF~T/dt = 0 and its forward
+    simulation from that state reproduces the collocation (consistency check)."""
+    trial = load_opensim_trial(TRIAL_DIR, standing.muscle_names, COORDS)
+    params = standing.muscle_parameters
+    with pytest.warns(UserWarning, match=r"MTUs move at the window's start \(.*soleus_r .*mm/s"):
+        iso = ActivationProblem(trial, params, FitOptions(window=0.03))
+    assert iso.warnings
+    steady = ActivationProblem(trial, params, FitOptions(window=0.03, onset="steady"))
+    assert steady.warnings == []
+    solution = steady.solve(1.0)
+    assert solution.converged
+    np.testing.assert_allclose(solution.march.dF[0], 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="unknown onset 'moving'"):
+        FitOptions(onset="moving")
+    outcome = run_fit(FitRequest(trial=str(TRIAL_DIR), weight=1.0, window=0.03,
+                                 onset="steady"))
+    assert outcome.consistency["torque_relative_rms"] < 0.01

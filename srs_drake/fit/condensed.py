@@ -74,20 +74,27 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     S = np.zeros((M, N, 2))
     D = np.zeros((M, N, 2))
 
-    # Knot 0: static equilibrium, reference captured there (Newton from the previous
-    # march when there is one, bisection otherwise).
-    F0 = _static_start(lmt[0], a, p, previous.F[0] if previous is not None else None)
+    # Knot 0, the reference captured there (Newton from the previous march when there is
+    # one). Isometric onset: static equilibrium, the tendon stretching with the MTU.
+    # Steady onset: constant tendon force, the fiber taking the MTU's velocity.
+    guess = previous.F[0] if previous is not None else None
+    steady = problem.options.onset == "steady"
+    if steady:
+        F0 = _steady_start(lmt[0], vmt[0], a, p, guess)
+        dF0 = np.zeros(N)
+    else:
+        F0 = _static_start(lmt[0], a, p, guess)
+        dF0 = mechanics.tendon_force_rate(F0, vmt[0], p)[0]
     lref, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F0, lmt[0], p)
-    # Isometric fiber: the tendon stretches with the MTU.
-    dF0 = mechanics.tendon_force_rate(F0, vmt[0], p)[0]
     pv = p.with_values(srs_reference_fiber_length=lref, onset_activation=a)
     r = mechanics.implicit_residual(F0, dF0, lmt[0], vmt[0], a, pv)
-    G_F = r.d_tendon_force + r.d_tendon_force_rate * kT * vmt[0] / lTs + r.d_reference * dlM_dF
+    rate_slope = 0.0 if steady else kT * vmt[0] / lTs  # d(dF~T_0)/dF~T_0
+    G_F = r.d_tendon_force + r.d_tendon_force_rate * rate_slope + r.d_reference * dlM_dF
     G_a = r.d_activation + r.d_onset_activation
     G_off = MM * (r.d_mtu_length + r.d_reference * dlM_dl)
     S[0, :, 0] = -G_a / G_F
     S[0, :, 1] = -G_off / G_F
-    D[0] = (kT * vmt[0] / lTs)[:, None] * S[0]
+    D[0] = np.broadcast_to(rate_slope, (N,))[:, None] * S[0]
     L = np.stack([dlM_dF * S[0, :, 0], dlM_dF * S[0, :, 1] + MM * dlM_dl], axis=1)
     F[0], dF[0] = F0, dF0
 
@@ -193,6 +200,21 @@ def _static_start(lmt0, a, p, guess):
             if np.max(np.abs(step)) < 1e-13 and np.all(F >= 0.0):
                 return F
     return mechanics.static_equilibrium(lmt0, a, p)
+
+
+def _steady_start(lmt0, vmt0, a, p, guess):
+    """Steady onset at t0 (reference captured): the force balance with ``dF~T/dt = 0``, so
+    the fiber moves at ``vMT cos(alpha)``; Newton on it from ``guess`` or from the static
+    equilibrium, kept at ``F~T >= 0``."""
+    F = guess.copy() if guess is not None else mechanics.static_equilibrium(lmt0, a, p)
+    zero = np.zeros_like(F)
+    for _ in range(50):
+        r = mechanics.implicit_residual(F, zero, lmt0, vmt0, a, p, reference="captured")
+        step = r.residual / r.d_tendon_force
+        F = np.maximum(F - step, 0.0)
+        if np.max(np.abs(step)) < 1e-13:
+            return F
+    raise MarchError("Newton's method did not find the steady onset state")
 
 
 def residuals(problem, a: np.ndarray, offset_mm: np.ndarray, weight: float,

@@ -20,8 +20,14 @@ from srs_drake.muscle.system import MuscleTendonUnits
 
 
 def simulate_muscles(parameters: MuscleParameters, activations: np.ndarray, times: np.ndarray,
-                     mtu_length: np.ndarray, accuracy: float = 1e-8) -> np.ndarray:
-    """Tendon forces [N], (len(times), N), along ``mtu_length`` (len(times), N)."""
+                     mtu_length: np.ndarray, accuracy: float = 1e-8,
+                     initial_force: np.ndarray | None = None,
+                     reference: np.ndarray | None = None) -> np.ndarray:
+    """Tendon forces [N], (len(times), N), along ``mtu_length`` (len(times), N).
+
+    The start is static equilibrium at the first sample, or, given, the normalized tendon
+    force ``initial_force`` with the SRS reference fiber length ``reference`` (a steady
+    onset)."""
     n = parameters.size
     spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
         times, np.asarray(mtu_length, dtype=float).T, False)
@@ -38,7 +44,12 @@ def simulate_muscles(parameters: MuscleParameters, activations: np.ndarray, time
     context = diagram.CreateDefaultContext()
     context.SetTime(times[0])
     mctx = muscles.GetMyMutableContextFromRoot(context)
-    equilibrate(muscles, mctx, activation=activations, mtu_length=mtu_length[0])
+    if initial_force is None:
+        equilibrate(muscles, mctx, activation=activations, mtu_length=mtu_length[0])
+    else:
+        muscles.set_parameters(mctx, srs_reference_fiber_length=reference,
+                               onset_activation=activations)
+        muscles.set_normalized_tendon_force(mctx, initial_force)
     simulator = Simulator(diagram, context)
     integrator = ResetIntegratorFromFlags(simulator, "radau3", 1e-3)
     integrator.set_target_accuracy(accuracy)

@@ -6,7 +6,9 @@ For a trial window ``[t0, tf]`` with knots every ``h``::
     subject to T_k(t_j) = sum_m d_mk(t_j) F0_m F~T_m(t_j)
                muscle dynamics at every knot, SRS with reference at t0
                a_min <= a_m <= 0.3,   |lMT_m - recorded lMT_m| <= 0.5 mm
-               fibers isometric at t0 (equilibrium with the recorded motion)
+               onset state at t0: fibers isometric (``onset="isometric"``, the default:
+               quiet standing before a perturbation) or tendon force steady, the fibers
+               moving with the MTUs (``onset="steady"``: walking and other moving trials)
 
 Formulation (De Groote et al. 2016, formulation 3: implicit, tendon force as
 state and its derivative as control). ``DirectCollocation`` collocates the
@@ -46,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -72,6 +75,10 @@ SNOPT_SETTINGS = (
 )
 
 
+ONSETS = ("isometric", "steady")
+MOVING_ONSET_SPEED = 0.01  # of vmax lM0: an isometric onset warns above this MTU speed
+
+
 class FitError(RuntimeError):
     """The optimizer did not converge: no result."""
 
@@ -91,6 +98,7 @@ class FitOptions:
     major_iterations_limit: int = 3000
     curve_set: str | None = None  # None: the model's
     start: float | None = None  # s, the window's start in the trial's time; None: its first
+    onset: str = "isometric"  # or "steady" (module doc)
 
     def __post_init__(self) -> None:
         for name in ("window", "knot_interval", "tendon_stiffness_scale", "max_activation",
@@ -98,6 +106,8 @@ class FitOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
+        if self.onset not in ONSETS:
+            raise ValueError(f"unknown onset {self.onset!r}; use {' or '.join(ONSETS)}")
         if self.max_activation > 1.0:
             raise ValueError(f"max_activation must be at most 1, got {self.max_activation!r}")
         if self.knot_interval > self.window:
@@ -194,6 +204,19 @@ class ActivationProblem:
         self.times, self.M, self.h = times, M, h
         self.lmt_rec = data.mtu_length
         self.vmt_rec = trial.mtu_velocity(times)
+        self.warnings: list[str] = []
+        if options.onset == "isometric":
+            speed = np.abs(self.vmt_rec[0]) / (parameters.max_contraction_velocity
+                                               * parameters.optimal_fiber_length)
+            moving = [f"{m} {1e3 * v:.1f} mm/s" for m, v, s_ in
+                      zip(trial.muscles, self.vmt_rec[0], speed) if s_ > MOVING_ONSET_SPEED]
+            if moving:
+                message = (f"trial {trial.label}: the MTUs move at the window's start "
+                           f"({', '.join(moving)}; above {MOVING_ONSET_SPEED:g} vmax lM0), but "
+                           "the onset is isometric (fibers at rest): use onset 'steady' "
+                           "(--onset steady) for a moving trial")
+                self.warnings.append(message)
+                warnings.warn(message, UserWarning, stacklevel=2)
         self.arms = data.moment_arms  # (M, N, K)
         self.id_torques = data.id_torques  # (M, K)
         N, K = trial.mtu_length.shape[1], len(trial.coordinates)
@@ -288,6 +311,7 @@ class ActivationProblem:
     def _add_onset_constraints(self) -> None:
         """At t0 the fibers are isometric and the SRS reference is their length."""
         N, p = self.N, self.p
+        isometric = 1.0 if self.options.onset == "isometric" else 0.0
         variables = np.concatenate([self.F[:, 0], self.dF[:, 0], self.offset, self.lref])
 
         def onset(x):
@@ -298,16 +322,16 @@ class ActivationProblem:
             lmt, vmt = self.lmt_rec[0] + MM * off, self.vmt_rec[0]
             lM, dlM_dF, dlM_dl = mechanics.fiber_length_with_partials(F, lmt, p)
             kT, lTs = p.tendon_stiffness, p.tendon_slack_length
-            # Fiber isometric: the tendon stretches with the MTU, dF~T/dt = fT' vMT / lTs
-            # (times lTs: d g1/dF~T = -kT vMT, d g1/d(dF~T/dt) = lTs).
-            g1 = lTs * (dF - mechanics.tendon_force_rate(F, vmt, p)[0])
+            # Isometric fiber: the tendon stretches with the MTU, dF~T/dt = fT' vMT / lTs
+            # (times lTs: d g1/dF~T = -kT vMT, d g1/d(dF~T/dt) = lTs). Steady: dF~T/dt = 0.
+            g1 = lTs * (dF - mechanics.tendon_force_rate(F, vmt, p)[0] * isometric)
             g2 = lref - lM
             value = np.concatenate([g1, g2])
             if not is_ad:
                 return value
             J = np.zeros((2 * N, 4 * N))
             i = np.arange(N)
-            J[i, i] = -kT * vmt
+            J[i, i] = -kT * vmt * isometric
             J[i, N + i] = lTs
             J[N + i, i] = -dlM_dF
             J[N + i, 2 * N + i] = -dlM_dl * MM

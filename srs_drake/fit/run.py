@@ -30,6 +30,7 @@ class FitRequest:
     check_consistency: bool = True
     start: float | None = None  # s in the trial's time; None: its first sample
     max_activation: float = 0.3  # SPEC 5
+    onset: str = "isometric"  # or "steady" (FitOptions)
     length_tolerance_mm: float = 0.5  # SPEC 5: |lMT - recorded lMT| bound
     files: dict | None = None  # explicit trial files: id, lengths, moment_arms (list), ik
 
@@ -101,8 +102,11 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
 def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict:
     """Forward-simulate the muscles along the optimized MTU lengths at the found
     activations and compare with the collocation's tendon forces and torques."""
-    forces = simulate_muscles(problem.p, solution.activations, solution.times,
-                              solution.mtu_length)
+    steady = problem.options.onset == "steady"
+    forces = simulate_muscles(
+        problem.p, solution.activations, solution.times, solution.mtu_length,
+        initial_force=solution.normalized_tendon_force[0] if steady else None,
+        reference=solution.srs_reference if steady else None)
     torques = np.array([problem.arms[j].T @ forces[j] for j in range(problem.M)])
 
     def rel_rms(a, b):
@@ -120,6 +124,7 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
     options = FitOptions(window=request.window, srs=request.srs,
                          tendon_stiffness_scale=request.tendon_stiffness_scale,
                          start=request.start, max_activation=request.max_activation,
+                         onset=request.onset,
                          mtu_length_tolerance=request.length_tolerance_mm * 1e-3)
     problem = ActivationProblem(trial, description.muscle_parameters, options)
     if request.weight is None:
@@ -189,6 +194,8 @@ def summary(outcome: FitOutcome) -> dict:
                    "mtu_length_tolerance_mm": outcome.problem.options.mtu_length_tolerance
                    * 1e3},
         "active_bounds": active_bounds(outcome),
+        "onset": outcome.problem.options.onset,
+        "warnings": list(outcome.problem.warnings),
         "tracking_cost": s.tracking_cost,
         "effort": s.effort,
         "consistency": outcome.consistency,

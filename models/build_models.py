@@ -12,9 +12,16 @@ errors measured against OpenSim (from the reference fixtures in
   joint; ankle, knee and hip hinges; head-arms-trunk = pelvis + torso with the
   lumbar joint locked; the nine right-leg muscles of gait10dof18musc; leg
   segment masses and inertias doubled, muscle forces doubled, trunk not.
+- ``standing2d_one_leg``: the same standing model for ONE leg (masses and
+  muscle forces as in the OpenSim model, not doubled): for per-leg
+  inverse-dynamics torques, such as OpenSim's.
 - ``leg3d``: right leg of gait2392 with the pelvis welded to the world; hip
   flexion, adduction and rotation, knee, ankle (subtalar and toes locked at
   0); its 43 right-leg muscles.
+- ``subject01_leg3d``: the same right leg, from the ScaleTool-scaled
+  ``subject01_simbody.osim`` of OpenSim's Gait2392 example (read from
+  ``../shared/data/gait2392_subject01``): the subject's own geometry and
+  muscle parameters, for its walking trial.
 
 Run from the repository root::
 
@@ -57,6 +64,15 @@ MODELS = {
             force_scale={"*": 2.0},
         ),
     ),
+    "standing2d_one_leg": (
+        "gait10dof18musc.osim",
+        BuildOptions(
+            name="standing2d_one_leg",
+            root="platform:calcn_r",
+            keep_bodies=("pelvis", "torso", *LEG_R),
+            lock={"lumbar_extension": 0.0},
+        ),
+    ),
     "leg3d": (
         "gait2392_millard2012muscle.osim",
         BuildOptions(
@@ -66,13 +82,26 @@ MODELS = {
             lock={"subtalar_angle_r": 0.0, "mtp_angle_r": 0.0},
         ),
     ),
+    "subject01_leg3d": (
+        "../data/gait2392_subject01/subject01_simbody.osim",
+        BuildOptions(
+            name="subject01_leg3d",
+            root="weld:pelvis",
+            keep_bodies=("pelvis", *LEG_R),
+            lock={"subtalar_angle_r": 0.0, "mtp_angle_r": 0.0},
+        ),
+    ),
 }
+STANDING = ("standing2d", "standing2d_one_leg")
 FIXTURES = {"standing2d": "opensim_paths_gait10dof18musc.json",
+            "standing2d_one_leg": "opensim_paths_gait10dof18musc.json",
             "leg3d": "opensim_paths_gait2392.json"}
 
 
 def compare_with_opensim(name: str) -> dict | None:
     """Max MTU length and moment-arm differences from OpenSim at the fixture poses."""
+    if name not in FIXTURES:
+        return None
     fixture = ROOT / "tests" / "fixtures" / FIXTURES[name]
     if not fixture.exists():
         return None
@@ -108,7 +137,7 @@ def build(name: str, models_dir: Path) -> dict:
     write_model_directory(spec, osim, out, GENERATOR)
     summary = {"name": name, "source": filename, "links": len(spec.links),
                "muscles": len(spec.muscles), "hinges": spec.hinge_fits}
-    if name == "standing2d":
+    if name in STANDING:
         model = load_model(out)
         posture = solve_standing_posture(model)
         extra = {
@@ -171,20 +200,29 @@ def readme(summaries: list[dict]) -> str:
     for s in summaries:
         lines += [f"## {s['name']}", "", f"Source: `{s['source']}`. {s['links']} links, "
                   f"{s['muscles']} muscles.", ""]
-        if s["name"] == "standing2d":
+        if s["name"] in STANDING:
+            legs = ("To stand for both legs, the leg segments' masses and inertias and the "
+                    "muscles' max isometric forces are doubled; the trunk is not. Use it for "
+                    "the perturbation of a whole person." if s["name"] == "standing2d" else
+                    "One leg as it is: masses and muscle forces not doubled, so that its "
+                    "muscle torques are one leg's. Use it to fit per-leg inverse-dynamics "
+                    "torques (OpenSim's ID of one leg).")
             lines += [
                 "One-leg sagittal standing model (SPEC 3): the right foot (calcaneus, talus, "
                 "toes, welded) fixed to a platform body that slides along x (`platform_tx`); "
                 "ankle, knee and hip hinges; head-arms-trunk = pelvis + torso (lumbar locked "
-                "at 0). To stand for both legs, the leg segments' masses and inertias and the "
-                "muscles' max isometric forces are doubled; the trunk is not.",
+                "at 0). " + legs,
                 "",
             ]
             p = s["posture"]
             lines += [f"Quiet-standing posture (knee fixed at -5 deg): {p.describe()}.", ""]
         else:
+            subject = ("From the ScaleTool-scaled subject01 of OpenSim's Gait2392 example "
+                       "(`subject01_simbody.osim`, CC BY 3.0): " if s["name"].startswith(
+                           "subject01") else "")
             lines += [
-                "Right leg of gait2392 with the pelvis welded to the world at its default "
+                subject + "Right leg of gait2392 with the pelvis welded to the world at its "
+                "default "
                 "pose: hip flexion, adduction, rotation (three revolute joints through "
                 "massless links, body-fixed z-x-y as in OpenSim), knee, ankle; subtalar and "
                 "toe joints locked at 0; the 43 right-leg muscles (the three trunk muscles "

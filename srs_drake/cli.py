@@ -122,7 +122,12 @@ def _add_fit(sub) -> None:
                    "model, SRS on), opensim-forward, opensim-backward (made by OpenSim 4.6, "
                    "no SRS), or a folder of OpenSim files (ID .sto, Muscle Analysis "
                    "_Length.sto and _MomentArm_<coord>.sto)")
-    p.add_argument("--model", default="standing2d", help="standing2d, leg3d or a model folder")
+    p.add_argument("--model", default="standing2d",
+                   help="standing2d (two legs in one: muscle forces and leg masses doubled; "
+                   "whole-body torques, the perturbation study), standing2d_one_leg (one leg: "
+                   "per-leg ID torques such as OpenSim's), leg3d (gait2392 right leg), "
+                   "subject01_leg3d (the scaled subject01 of OpenSim's Gait2392 example) or a "
+                   "model folder")
     p.add_argument("--window", type=float, default=0.05, metavar="SECONDS",
                    help="window length (default 0.05 s)")
     p.add_argument("--start", type=float, default=None, metavar="SECONDS",

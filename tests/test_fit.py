@@ -423,3 +423,18 @@ def test_onset_isometric_warns_on_a_moving_trial_and_steady_fits_it(standing):
     outcome = run_fit(FitRequest(trial=str(TRIAL_DIR), weight=1.0, window=0.03,
                                  onset="steady"))
     assert outcome.consistency["torque_relative_rms"] < 0.01
+
+
+def test_one_leg_and_two_leg_standing_models(tmp_path, capsys):
+    """Both standing models are built in: standing2d stands for two legs (forces doubled),
+    standing2d_one_leg for one; the fit summary says which it used."""
+    two = load_model_description("standing2d").muscle_parameters
+    one = load_model_description("standing2d_one_leg").muscle_parameters
+    np.testing.assert_allclose(two.max_isometric_force, 2.0 * one.max_isometric_force)
+    out = tmp_path / "fit"
+    assert main(["fit", "--trial", "opensim-backward", "--model", "standing2d", "--no-srs",
+                 "--weight", "0", "--window", "0.02", "--out", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["model_legs"].startswith("two legs")
+    from srs_drake.fit.run import model_legs
+
+    assert model_legs("standing2d_one_leg").startswith("one leg")

@@ -139,6 +139,15 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
     return FitOutcome(request, trial, problem, solution, tradeoff, consistency)
 
 
+def model_legs(model: str) -> str:
+    """What the model's muscles stand for: one leg, or two legs in one (forces doubled)."""
+    scale = load_model_description(model).meta.get("options", {}).get("force_scale", {})
+    if scale.get("*") == 2.0:
+        return ("two legs in one: muscle forces and leg masses doubled (fit whole-body "
+                "torques; for one leg's ID torques use a one-leg model)")
+    return "one leg: muscle forces as in the OpenSim model"
+
+
 BOUND_TOLERANCE = 1e-6  # activation, and mm of MTU-length offset
 
 
@@ -177,6 +186,7 @@ def summary(outcome: FitOutcome) -> dict:
         "trial_files": trial.meta.get("files"),
         "window_s": [float(outcome.problem.times[0]), float(outcome.problem.times[-1])],
         "model": outcome.request.model,
+        "model_legs": model_legs(outcome.request.model),
         "request": dataclasses.asdict(outcome.request),
         "rmse_nm": rmse,
         "weight": s.weight,

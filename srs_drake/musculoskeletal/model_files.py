@@ -25,7 +25,7 @@ from srs_drake.osim.reader import MUSCLE_CLASS_MAPPING
 from srs_drake.osim.sdf import GROUND_FRAME, sdf_text
 
 FORMAT = "srs-drake model 1"
-BUILTIN_MODELS = ("standing2d", "leg3d")
+BUILTIN_MODELS = ("standing2d", "standing2d_one_leg", "leg3d", "subject01_leg3d")
 LICENSE_NOTE = (
     "Derived from an OpenSim model distributed under the Creative Commons Attribution "
     "3.0 license (CC BY 3.0, https://creativecommons.org/licenses/by/3.0/); credit: the "

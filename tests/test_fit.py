@@ -438,3 +438,47 @@ def test_one_leg_and_two_leg_standing_models(tmp_path, capsys):
     from srs_drake.fit.run import model_legs
 
     assert model_legs("standing2d_one_leg").startswith("one leg")
+
+
+WALKING_DIR = FIXTURES / "opensim_walking_trial"
+
+
+def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):
+    """A folder written by OpenSim's tools (reference/make_opensim_walking_trial_files.py):
+    ID with 6 Hz-filtered times (1e-6 s off the IK's), MuscleAnalysis at 100 Hz against ID's
+    60 Hz. ``--start`` places a 50 ms window inside; the MuscleAnalysis is interpolated onto
+    the ID grid; the files and their sha256 are recorded. The scaled subject's model agrees
+    with the recorded lengths except where it locks the subtalar joint (peronei); the generic
+    leg3d model does not, and says so."""
+    out = tmp_path / "walk"
+    with pytest.warns(UserWarning) as caught:
+        assert main(["fit", "--trial", str(WALKING_DIR), "--model", "subject01_leg3d",
+                     "--start", "0.95", "--window", "0.05", "--onset", "steady", "--no-srs",
+                     "--weight", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "converged" and summary["onset"] == "steady"
+    assert summary["window_s"] == pytest.approx([0.95, 1.0])
+    roles = {r["role"] for r in summary["trial_files"]}
+    assert {"inverse dynamics", "muscle analysis lengths", "inverse kinematics"} <= roles
+    assert all(len(r["sha256"]) == 64 for r in summary["trial_files"])
+    mismatch = [str(w.message) for w in caught if "recorded MTU lengths" in str(w.message)]
+    assert len(mismatch) == 1 and "per_brev_r" in mismatch[0]
+    from srs_drake.fit.checks import length_mismatch
+    from srs_drake.musculoskeletal.model_files import load_model_description as describe
+
+    trial = load_opensim_trial(WALKING_DIR, describe("subject01_leg3d").muscle_names,
+                               ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r",
+                                "knee_angle_r", "ankle_angle_r"))
+    assert trial.time.size == 25  # the ID grid
+    generic = length_mismatch(trial, load_model("leg3d"))
+    subject = length_mismatch(trial, load_model("subject01_leg3d"))
+    assert sum(v > 2e-3 for v in generic.values()) > 30
+    # Muscles that do not reach the foot (the subtalar and toe joints are locked in the
+    # model, not in the IK) have OpenSim's lengths: print rounding of the files (5e-9 m)
+    # plus the interpolation from 100 Hz onto the ID grid.
+    description = describe("subject01_leg3d")
+    foot = {description.muscle_names[p.muscle] for p in description.points
+            if p.body in ("calcn_r", "toes_r")}
+    above = [v for m, v in subject.items() if m not in foot]
+    assert len(above) > 25 and max(above) < 1e-4
+    assert max(subject.values()) < 3e-3

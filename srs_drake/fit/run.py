@@ -127,6 +127,11 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
                          onset=request.onset,
                          mtu_length_tolerance=request.length_tolerance_mm * 1e-3)
     problem = ActivationProblem(trial, description.muscle_parameters, options)
+    if trial.kinematics and not trial.synthetic:
+        from srs_drake.fit.checks import check_trial_against_model
+        from srs_drake.musculoskeletal.plant import load_model
+
+        problem.warnings.extend(check_trial_against_model(trial, load_model(request.model)))
     if request.weight is None:
         tradeoff = sweep(problem, progress=progress)
         solution = tradeoff.chosen

@@ -4,8 +4,9 @@ Development script: it needs the ``opensim`` package (``pip install opensim``,
 made with 4.6), which the package and its default tests do not, and OpenSim's
 Gait2392 example data of subject01 (CC BY 3.0, the OpenSim authors), which are
 read from outside the repository and never copied into it. It writes to
-``tests/fixtures/opensim_walking_trial/``, for 0.8 to 1.2 s of walking trial 1
-(the right leg's single stance: right foot on the ground, left foot in swing):
+``tests/fixtures/opensim_walking_trial/``, for 0.8 to 1.2 s of walking trial 1,
+mid-stance of the right leg (its foot is loaded from 0.598 to 1.428 s; the left
+foot is off the ground from 0.813 to 1.225 s and carries at most 8 N before):
 
 ``ik.mot``
     The example's Inverse Kinematics (``subject01_walk1_ik.mot``, 60 Hz,
@@ -31,10 +32,12 @@ read from outside the repository and never copied into it. It writes to
 ``tests/fixtures/opensim_walking_trial/README.md`` describes the files. The
 script checks what it wrote (headers, finite values, the IK rows equal to the
 source's, ID's time column within 2e-6 s of the IK's but not equal, the
-ground reactions applied, Muscle Analysis on its own 100 Hz grid, lengths and
-moment arms matching ``Muscle.getLength`` and ``Muscle.computeMomentArm`` at
-the IK rows that fall on that grid) and moves the files into place only when
-everything passed: they are written completely or not at all.
+ground reactions applied, ID within 2 N or N m of the example's own
+``InverseDynamicsOutput.sto``, Muscle Analysis on its own 100 Hz grid,
+lengths and moment arms matching ``Muscle.getLength`` and
+``Muscle.computeMomentArm`` at the IK rows that fall on that grid) and moves
+the files into place only when everything passed: they are written completely
+or not at all.
 
 Run from the repository root::
 
@@ -63,9 +66,10 @@ DEFAULT_DATA_DIR = REPO.parent / "shared" / "data" / "gait2392_subject01"
 MODEL_FILE = "subject01_simbody.osim"
 IK_FILE = "subject01_walk1_ik.mot"
 ID_SETUP_FILE = "subject01_Setup_InverseDynamics.xml"
+EXAMPLE_ID_FILE = "InverseDynamicsOutput.sto"  # the example's ID output, 0.4-1.6 s
 
 TRIAL = "subject01_walk1"  # the tools' name: prefix of the Muscle Analysis files
-T_START, T_END = 0.8, 1.2  # s; right single stance (left vertical GRF is zero)
+T_START, T_END = 0.8, 1.2  # s; right mid-stance, left foot in swing from 0.813 s
 IK_RATE = 60.0  # Hz, the example's IK
 MA_RATE = 100.0  # Hz, the coordinates given to the AnalyzeTool
 LOWPASS_HZ = 6.0  # the example's ID filter, checked against its setup file
@@ -120,8 +124,8 @@ def run_inverse_dynamics(data_dir: Path, work: Path) -> None:
     tool = osim.InverseDynamicsTool(str(data_dir / ID_SETUP_FILE), False)
     if tool.getLowpassCutoffFrequency() != LOWPASS_HZ:
         raise RuntimeError(f"{ID_SETUP_FILE}: filter is not {LOWPASS_HZ} Hz")
-    # The setup's paths are relative to its folder, the tool resolves them
-    # against the working directory: make them absolute.
+    # The setup's paths are relative to its folder, and the tool opens the
+    # model before it changes to that folder: make them all absolute.
     model = osim.Model(str(data_dir / tool.getModelFileName()))  # kept referenced
     tool.setModel(model)
     tool.setCoordinatesFileName(str(data_dir / tool.getCoordinatesFileName()))
@@ -188,8 +192,8 @@ def check_outputs(data_dir: Path, work: Path) -> dict:
         assert degrees in header, name
 
     # ik.mot: the source's labels and its rows in the window, as text.
-    _, src_labels, src_data, src_rows = read_storage_file(data_dir / IK_FILE)
-    assert "inDegrees=yes" in read_storage_file(data_dir / IK_FILE)[0]
+    src_header, src_labels, src_data, src_rows = read_storage_file(data_dir / IK_FILE)
+    assert "inDegrees=yes" in src_header
     _, ik_labels, ik, ik_rows = files["ik.mot"]
     window = (src_data[:, 0] >= T_START - 1e-9) & (src_data[:, 0] <= T_END + 1e-9)
     assert ik_labels == src_labels and ik_labels[1:] == coord_names, ik_labels
@@ -214,43 +218,59 @@ def check_outputs(data_dir: Path, work: Path) -> dict:
     report["pelvis_residual_force"] = (float(residual), weight)
     assert residual < 0.1 * weight, f"pelvis residual {residual} N: were the GRF applied?"
 
-    # Muscle Analysis: every muscle; its own 100 Hz grid, unlike ID's.
-    grid = files[MA_OUTPUTS[0]][2][:, 0]
-    n_ma = round((T_END - T_START) * MA_RATE) + 1
+    # Against the example's own ID output (same settings over 0.4-1.6 s, made
+    # from an earlier IK of the trial), interpolated linearly at our times.
+    _, ex_labels, example = read_storage_file(data_dir / EXAMPLE_ID_FILE)[:3]
+    assert sorted(ex_labels) == sorted(id_labels), ex_labels
+    worst = (0.0, "")
+    for j, name in enumerate(id_labels[1:], start=1):
+        ref = np.interp(gen[:, 0], example[:, 0], example[:, ex_labels.index(name)])
+        worst = max(worst, (float(np.abs(gen[:, j] - ref).max()), name))
+    report["example_id_difference"] = worst
+    assert worst[0] < 2.0, f"id.sto differs from {EXAMPLE_ID_FILE}: {worst}"
+
+    # Muscle Analysis: every muscle, one time column, its own 100 Hz grid.
+    _, _, length, ma_rows = files[f"{TRIAL}_MuscleAnalysis_Length.sto"]
+    ma_times = [r.split("\t")[0] for r in ma_rows]
     for name in MA_OUTPUTS:
-        _, labels, data, rows = files[name]
+        _, labels, _, rows = files[name]
         assert labels[1:] == muscle_names, name
-        assert [r.split("\t")[0] for r in rows] == [
-            r.split("\t")[0] for r in files[MA_OUTPUTS[0]][3]
-        ], name
-    assert grid.size == n_ma and np.allclose(grid, T_START + np.arange(n_ma) / MA_RATE)
+        assert [r.split("\t")[0] for r in rows] == ma_times, name
+    grid = length[:, 0]
+    n_ma = round((T_END - T_START) * MA_RATE) + 1
+    assert grid.size == n_ma, grid.size
+    assert np.allclose(grid, T_START + np.arange(n_ma) / MA_RATE, atol=1e-9, rtol=0)
     assert grid.size != gen.shape[0]
     report["rates"] = (
         float((gen.shape[0] - 1) / (gen[-1, 0] - gen[0, 0])),
         float((grid.size - 1) / (grid[-1] - grid[0])),
     )
 
-    # Lengths and moment arms against the model, states from IK rows (radians)
-    # at the times where the two grids meet (every 0.05 s).
+    # Lengths and moment arms against the model, states from the IK rows
+    # (degrees to radians) at the times where the two grids meet (every 0.05 s).
+    arms = {
+        c: files[f"{TRIAL}_MuscleAnalysis_MomentArm_{c}.sto"][2] for c in MOMENT_ARM_COORDINATES
+    }
+    common = []  # (IK row, Muscle Analysis row)
+    for k, t in enumerate(ik[:, 0]):
+        match = np.flatnonzero(np.abs(grid - t) < 1e-9)
+        if match.size:
+            common.append((k, int(match[0])))
+    assert len(common) == round((T_END - T_START) * 20) + 1, common
     state = model.initSystem()
     rot = [is_rotational(c) for c in coords]
     cs = model.getCoordinateSet()
-    length = files[f"{TRIAL}_MuscleAnalysis_Length.sto"][2]
-    arms = {c: files[f"{TRIAL}_MuscleAnalysis_MomentArm_{c}.sto"][2] for c in MOMENT_ARM_COORDINATES}
-    common = [(k, int(np.flatnonzero(np.abs(grid - t) < 1e-9)[0]))
-              for k, t in enumerate(ik[:, 0]) if np.any(np.abs(grid - t) < 1e-9)]
-    assert len(common) == round((T_END - T_START) * 20) + 1, common
     worst_length = worst_arm = 0.0
     for k, i in common:
         for j, c in enumerate(coords):
             value = math.radians(ik[k, j + 1]) if rot[j] else ik[k, j + 1]
             c.setValue(state, float(value), False)
         model.realizePosition(state)
-        for m_index, m in enumerate(model.getMuscles()):
-            worst_length = max(worst_length, abs(length[i, m_index + 1] - m.getLength(state)))
+        for col, m in enumerate(model.getMuscles(), start=1):
+            worst_length = max(worst_length, abs(length[i, col] - m.getLength(state)))
             for c in MOMENT_ARM_COORDINATES:
                 r = m.computeMomentArm(state, cs.get(c))
-                worst_arm = max(worst_arm, abs(arms[c][i, m_index + 1] - r))
+                worst_arm = max(worst_arm, abs(arms[c][i, col] - r))
     report["length_error"] = worst_length
     report["moment_arm_error"] = worst_arm
     report["common_rows"] = len(common)
@@ -294,9 +314,11 @@ def main() -> None:
     lo, hi = report["id_minus_ik_time"]
     residual, weight = report["pelvis_residual_force"]
     id_rate, ma_rate = report["rates"]
+    example_diff, example_column = report["example_id_difference"]
     print(
         f"checks passed: ID - IK time in [{lo:.2e}, {hi:.2e}] s; "
         f"pelvis residual force <= {residual:.1f} N (weight {weight:.1f} N); "
+        f"vs the example's ID output <= {example_diff:.2f} ({example_column}); "
         f"ID grid {id_rate:.4f} Hz, Muscle Analysis grid {ma_rate:.4f} Hz; "
         f"at {report['common_rows']} common rows, length error "
         f"{report['length_error']:.1e} m, moment-arm error {report['moment_arm_error']:.1e} m"

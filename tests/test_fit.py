@@ -482,3 +482,40 @@ def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):
     above = [v for m, v in subject.items() if m not in foot]
     assert len(above) > 25 and max(above) < 1e-4
     assert max(subject.values()) < 3e-3
+
+
+def test_ik_and_id_only_folder_uses_the_model(tmp_path):
+    """Without Muscle Analysis files the MTU lengths and moment arms come from the model at
+    the IK poses, checked against OpenSim's Muscle Analysis of the same trial: within 1e-6 m
+    at the common samples for the muscles that do not reach the foot, within 3 mm for those
+    that do (the model locks the subtalar and toe joints, the IK does not)."""
+    folder = tmp_path / "ik_id"
+    folder.mkdir()
+    for name in ("ik.mot", "id.sto"):
+        shutil.copy(WALKING_DIR / name, folder / name)
+    coords = ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r",
+              "ankle_angle_r")
+    description = load_model_description("subject01_leg3d")
+    names = description.muscle_names
+    with pytest.raises(TrialFileError, match="no Muscle Analysis files, and no model given"):
+        load_opensim_trial(folder, names, coords)
+    computed = load_opensim_trial(folder, names, coords, model=load_model("subject01_leg3d"))
+    recorded = load_opensim_trial(WALKING_DIR, names, coords)
+    assert "MusclePaths" in computed.meta["lengths_and_moment_arms"]
+    foot = {names[p.muscle] for p in description.points if p.body in ("calcn_r", "toes_r")}
+    upper = [i for i, m in enumerate(names) if m not in foot]
+    assert len(upper) > 25
+    # Every third ID row (every 50 ms) is also a Muscle Analysis row; between them the
+    # recorded values are interpolated (the fixture's 100 Hz poses were resampled linearly).
+    same = slice(0, None, 3)
+    np.testing.assert_allclose(computed.mtu_length[same][:, upper],
+                               recorded.mtu_length[same][:, upper], atol=1e-6)
+    np.testing.assert_allclose(computed.moment_arms[same][:, upper],
+                               recorded.moment_arms[same][:, upper], atol=1e-6)
+    np.testing.assert_allclose(computed.mtu_length[:, upper], recorded.mtu_length[:, upper],
+                               atol=2e-4)
+    assert np.max(np.abs(computed.mtu_length - recorded.mtu_length)) < 3e-3
+    outcome = run_fit(FitRequest(trial=str(folder), model="subject01_leg3d", start=0.95,
+                                 window=0.03, onset="steady", srs=False, weight=1.0,
+                                 check_consistency=False))
+    assert outcome.solution.converged

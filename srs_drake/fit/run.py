@@ -95,8 +95,10 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
         return _synthetic(request.trial, description.name, max(0.1, request.window))
     coords = fit_coordinates(description)
     rotational = {c.name: c.motion_type == "rotational" for c in description.coordinates}
+    from srs_drake.musculoskeletal.plant import load_model
+
     return load_opensim_trial(request.trial, description.muscle_names, coords, rotational,
-                              files=request.files)
+                              files=request.files, model=load_model(request.model))
 
 
 def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict:

@@ -162,8 +162,14 @@ def trial_files(folder: str | Path, coordinates: Sequence[str],
     else:
         files["lengths"] = _one(sorted(folder.glob("*_Length.sto")), folder,
                                 "Muscle Analysis length", "--lengths")
-        if files["lengths"] is None:
-            raise TrialFileError(f"{folder}: no Muscle Analysis length file (*_Length.sto)")
+    analysis = files["lengths"] is not None or "moment_arms" in chosen or any(
+        folder.glob("*_MomentArm_*.sto"))
+    if not analysis:
+        # No Muscle Analysis: the lengths and moment arms come from the model at the IK's
+        # poses (``load_opensim_trial``).
+        files["moment_arms"] = {}
+    elif files["lengths"] is None:
+        raise TrialFileError(f"{folder}: no Muscle Analysis length file (*_Length.sto)")
     explicit_arms = {}
     for path in map(given, chosen.get("moment_arms", ())):
         coordinate = next((c for c in coordinates if path.name.endswith(f"_MomentArm_{c}.sto")),
@@ -172,8 +178,8 @@ def trial_files(folder: str | Path, coordinates: Sequence[str],
             raise TrialFileError(f"{path}: not a moment-arm file of any of the coordinates "
                                  f"{', '.join(coordinates)} (*_MomentArm_<coordinate>.sto)")
         explicit_arms[coordinate] = path
-    files["moment_arms"] = {}
-    for c in coordinates:
+    for c in coordinates if analysis else ():
+        files.setdefault("moment_arms", {})
         path = explicit_arms.get(c) or _one(sorted(folder.glob(f"*_MomentArm_{c}.sto")),
                                             folder, f"{c} moment-arm", "--moment-arms")
         if path is None:
@@ -225,9 +231,34 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _paths_at_poses(model, kinematics: dict, times: np.ndarray, muscles, coordinates):
+    """MTU lengths and moment arms of ``model`` (``MusclePaths``) at the poses."""
+    from srs_drake.musculoskeletal.paths import MusclePaths
+
+    missing = [c for c in model.free_coordinates() if c not in kinematics]
+    names = list(model.description.muscle_names)
+    unknown = [m for m in muscles if m not in names]
+    if unknown:
+        raise TrialFileError(f"model {model.description.name} has no muscle {unknown[0]!r}")
+    paths = MusclePaths(model.plant, model.description)
+    context = paths.CreateDefaultContext()
+    index = [names.index(m) for m in muscles]
+    columns = [model.velocity_index(c) for c in coordinates]
+    nv = model.plant.num_velocities()
+    lengths = np.zeros((times.size, len(muscles)))
+    arms = np.zeros((times.size, len(muscles), len(coordinates)))
+    for k in range(times.size):
+        q = model.positions({c: float(v[k]) for c, v in kinematics.items()
+                             if c in model.free_coordinates()})
+        paths.get_input_port().FixValue(context, np.r_[q, np.zeros(nv)])
+        lengths[k] = paths.GetOutputPort("mtu_length").Eval(context)[index]
+        arms[k] = paths.moment_arm_matrix(context)[index][:, columns]
+    return lengths, arms, missing
+
+
 def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: Sequence[str],
                        rotational: dict[str, bool] | None = None,
-                       files: dict | None = None) -> Trial:
+                       files: dict | None = None, model=None) -> Trial:
     """A trial from a folder of OpenSim outputs (``trial_files`` finds them).
 
     Inverse Dynamics: a ``.sto`` with ``<coordinate>_moment`` (or ``_force``) columns;
@@ -236,14 +267,21 @@ def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: 
     files on another grid (another rate, OpenSim's filtered ID times) are interpolated
     onto it, and a file that does not cover it is an error giving both spans in full
     precision. ``rotational`` says which coordinates are angles (default: all).
-    ``meta["files"]`` records every file read, with its role and sha256.
+    ``meta["files"]`` records every file read, with its role and sha256. A folder without
+    Muscle Analysis files (IK and ID only) takes its MTU lengths and moment arms from
+    ``model`` (a ``MusculoskeletalModel`` of the subject) at the IK's poses (SPEC 5).
     """
     folder = Path(folder)
     paths = trial_files(folder, coordinates, files)
     id_table = read_table(paths["id"])
-    lengths = read_table(paths["lengths"])
-    arms = {c: read_table(p) for c, p in paths["moment_arms"].items()}
     ik = read_table(paths["ik"]) if paths["ik"] is not None else None
+    from_model = paths["lengths"] is None
+    if from_model and (ik is None or model is None):
+        raise TrialFileError(f"{folder}: no Muscle Analysis files, and "
+                             + ("no Inverse Kinematics .mot to compute them from" if ik is None
+                                else "no model given to compute them with"))
+    lengths = None if from_model else read_table(paths["lengths"])
+    arms = {c: read_table(p) for c, p in paths["moment_arms"].items()}
     grid = id_table.time
     tolerance = GRID_TOLERANCE * float(np.median(np.diff(grid)))
 
@@ -256,8 +294,6 @@ def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: 
     torque_labels = [f"{c}_moment" if id_table.has(f"{c}_moment") else f"{c}_force"
                      for c in coordinates]
     torques = columns(id_table, torque_labels)
-    mtu = columns(lengths, muscles)
-    moment_arms = np.stack([columns(arms[c], muscles) for c in coordinates], axis=2)
     rotational = rotational or {}
     kinematics = {}
     if ik is not None:
@@ -267,9 +303,20 @@ def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: 
             if rotational.get(c, not c.endswith(("_tx", "_ty", "_tz"))) and ik.in_degrees:
                 values = np.radians(values)
             kinematics[c] = values
+    meta_extra = {}
+    if from_model:
+        mtu, moment_arms, missing = _paths_at_poses(model, kinematics, grid, muscles,
+                                                    coordinates)
+        meta_extra["lengths_and_moment_arms"] = (
+            f"computed by srs-drake (MusclePaths) with model {model.description.name} at the "
+            "IK poses" + (f"; coordinates not in the IK held at their defaults: "
+                          f"{', '.join(missing)}" if missing else ""))
+    else:
+        mtu = columns(lengths, muscles)
+        moment_arms = np.stack([columns(arms[c], muscles) for c in coordinates], axis=2)
     records = [{"role": role, "file": str(path), "sha256": _sha256(Path(path))}
                for role, path in (("inverse dynamics", paths["id"]),
-                                  ("muscle analysis lengths", paths["lengths"]),
+                                  ("muscle analysis lengths", paths["lengths"] or None),
                                   *((f"muscle analysis moment arms {c}", p)
                                     for c, p in paths["moment_arms"].items()),
                                   ("inverse kinematics", paths["ik"])) if path is not None]
@@ -277,7 +324,7 @@ def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: 
                  description=f"OpenSim files in {folder}", time=grid, coordinates=coordinates,
                  id_torques=torques, muscles=tuple(muscles), mtu_length=mtu,
                  moment_arms=moment_arms, kinematics=kinematics,
-                 meta={"files": records, "grid_tolerance_s": tolerance})
+                 meta={"files": records, "grid_tolerance_s": tolerance, **meta_extra})
 
 
 # -- from kinematics, with the package's model --------------------------------

@@ -120,7 +120,9 @@ def _add_fit(sub) -> None:
     p.add_argument("--trial", default="synthetic-backward",
                    help="synthetic-forward, synthetic-backward (made by the package's own "
                    "model, SRS on), opensim-forward, opensim-backward (made by OpenSim 4.6, "
-                   "no SRS), or a folder of OpenSim files (ID .sto, Muscle Analysis "
+                   "no SRS), subject01-walk (real walking data of OpenSim's Gait2392 example; "
+                   "with --model subject01_leg3d), or a folder of OpenSim files (ID .sto, "
+                   "Muscle Analysis "
                    "_Length.sto and _MomentArm_<coord>.sto)")
     p.add_argument("--model", default="standing2d",
                    help="standing2d (two legs in one: muscle forces and leg masses doubled; "

@@ -17,6 +17,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from srs_drake import provenance
 from srs_drake.muscle.curves import CURVE_SETS, DEFAULT_CURVE_SET
 from srs_drake.stretch import StretchProtocol, run_stretch_protocol, summarize
@@ -267,6 +269,90 @@ def _chain_figure(results: dict):
     return fig
 
 
+WALK_START, WALK_WINDOW = 0.975, 0.05  # s: 50 ms around mid-stance of the right leg
+
+
+def _walking_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
+    from srs_drake.fit.run import FitRequest, active_bounds, run_fit, write_fit_outputs
+
+    rows, outcomes = [], {}
+    for srs in (False, True):
+        _progress(f"walking data: {'SRS' if srs else 'no SRS'}")
+        outcome = run_fit(FitRequest(trial="subject01-walk", model="subject01_leg3d",
+                                     start=WALK_START, window=WALK_WINDOW, srs=srs,
+                                     onset="steady", check_consistency=False))
+        folder = opts.out / f"walking_{'srs' if srs else 'no_srs'}"
+        write_fit_outputs(outcome, folder)
+        outcomes[srs] = outcome
+        s = outcome.solution
+        bounds = active_bounds(outcome)
+        rows.append({
+            "srs": srs, "weight": s.weight, "status": s.status,
+            **{f"rmse_{c}_Nm": float(v) for c, v in zip(outcome.trial.coordinates, s.rmse)},
+            "rmse_mean_Nm": float(np.mean(s.rmse)),
+            "mean_activation": float(np.mean(s.activations)),
+            "muscles_on_a_bound": len(bounds),
+            "muscles_at_max_activation": sum(any("maximum" in b for b in v)
+                                             for v in bounds.values()),
+            "muscles_at_length_tolerance": sum(any("mm" in b for b in v)
+                                               for v in bounds.values()),
+            "warnings": list(outcome.problem.warnings),
+            "min_tendon_force_N": float(s.min_tendon_force.min()),
+        })
+    coords = outcomes[False].trial.coordinates
+    table = ["| model | weight (pick) | " + " | ".join(f"RMSE {c} [N m]" for c in coords)
+             + " | mean RMSE [N m] | muscles on a bound (at 0.3 / at 0.5 mm) |",
+             "|" + "---|" * (4 + len(coords))]
+    for r in rows:
+        table.append(f"| {'SRS' if r['srs'] else 'no SRS'} | {r['weight']:.3g} | "
+                     + " | ".join(f"{r[f'rmse_{c}_Nm']:.3f}" for c in coords)
+                     + f" | {r['rmse_mean_Nm']:.3f} | {r['muscles_on_a_bound']} "
+                     f"({r['muscles_at_max_activation']} / {r['muscles_at_length_tolerance']})"
+                     " |")
+    better = min(rows, key=lambda r: r["rmse_mean_Nm"])
+    other = max(rows, key=lambda r: r["rmse_mean_Nm"])
+    trial = outcomes[False].trial
+    lines = [
+        "## Real data: walking (OpenSim's Gait2392 example, subject01)",
+        "",
+        f"**Walking, not a perturbation.** {WALK_WINDOW * 1e3:g} ms of the right leg's stance "
+        f"({WALK_START:g}-{WALK_START + WALK_WINDOW:g} s of walking trial 1) of the "
+        "ScaleTool-scaled subject01, fitted with its own right-leg model "
+        "(`subject01_leg3d`: 5 DOF, 43 muscles): inverse-dynamics torques from OpenSim's "
+        "InverseDynamicsTool (GRF applied, coordinates filtered at 6 Hz), MTU lengths and "
+        "moment arms from its MuscleAnalysis (written by "
+        "`tests/reference/make_opensim_walking_trial_files.py`; data CC BY 3.0, the OpenSim "
+        "authors). The fibers start in a steady state (`--onset steady`: the MTUs move at the "
+        "window's start), activations are constant, and each model is fitted at its "
+        "trade-off pick.",
+        "",
+        "![walking, no SRS](walking_no_srs/fit.png)",
+        "",
+        "![walking, SRS](walking_srs/fit.png)",
+        "",
+        *table,
+        "",
+        f"The {'SRS' if better['srs'] else 'no-SRS'} model fits these torques better "
+        f"(mean RMSE {better['rmse_mean_Nm']:.3f} against {other['rmse_mean_Nm']:.3f} N m).",
+        "",
+        "What this can show: which constant muscle state best explains 50 ms of walking "
+        "torques with these muscle models, how much of the torque a constant state cannot "
+        "follow, and where the bounds bind. What it cannot show: anything about short-range "
+        "stiffness in a perturbation response. Walking has no perturbation onset, the SRS "
+        "reference taken at the window's start is arbitrary, and real activations change "
+        "within 50 ms of stance, so a worse or better fit with SRS here is no test of the "
+        "paper's hypothesis.",
+        "",
+        *(f"Warning from the fit: {w}" for w in rows[0]["warnings"]),
+        "",
+        f"Files: `walking_no_srs/`, `walking_srs/` (summary.json, activations, torques, "
+        f"figures); trial files read: {len(trial.meta.get('files', []))}, with sha256 in "
+        "each summary.json.",
+        "",
+    ]
+    return lines, rows
+
+
 def run_study(opts: StudyOptions) -> Path:
     """Run every analysis and write ``report.md``; returns its path."""
     out = Path(opts.out)
@@ -277,6 +363,7 @@ def run_study(opts: StudyOptions) -> Path:
     outcomes: dict = {}
     fit_lines, fit_rows = _torque_fit_section(opts, outcomes)
     chain_lines, chain_rows = _chain_section(opts, outcomes)
+    walking_lines, walking_rows = _walking_section(opts)
     v = provenance.versions()
     lines = [
         "# srs-drake study report",
@@ -292,6 +379,7 @@ def run_study(opts: StudyOptions) -> Path:
         *perturb_lines,
         *fit_lines,
         *chain_lines,
+        *walking_lines,
         f"Total wall time: {time.perf_counter() - start:.1f} s.",
         "",
     ]
@@ -300,6 +388,7 @@ def run_study(opts: StudyOptions) -> Path:
                                                "perturbation": perturb_rows,
                                                "torque_fit": fit_rows,
                                                "fit_chain": chain_rows,
+                                               "walking": walking_rows,
                                                "curve_set": DEFAULT_CURVE_SET, "versions": v,
                                                "command": provenance.command_line()})
     _progress(f"wrote {report}")

@@ -81,3 +81,10 @@ def test_console_script_study(tmp_path):
     # the OpenSim-made ones without, in every case of this study.
     assert "has SRS in 8 of 8" in report and "lacks SRS in 8 of 8" in report
     assert "synthetic (model-generated) torques" in report
+    # The real-data section: walking, with and without SRS, fitted and labelled as walking.
+    assert "## Real data: walking" in report and "**Walking, not a perturbation.**" in report
+    assert {r["srs"] for r in data["walking"]} == {False, True}
+    assert all(r["status"] == "converged" for r in data["walking"])
+    assert (tmp_path / "walking_srs" / "fit.png").exists()
+    walking = json.loads((tmp_path / "walking_no_srs" / "summary.json").read_text())
+    assert walking["onset"] == "steady" and len(walking["trial_files"]) == 8

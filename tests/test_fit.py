@@ -6,7 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
-from helpers import FIXTURES
+from helpers import FIXTURES, REPO
 
 from srs_drake.cli import main
 from srs_drake.fit import condensed
@@ -440,7 +440,7 @@ def test_one_leg_and_two_leg_standing_models(tmp_path, capsys):
     assert model_legs("standing2d_one_leg").startswith("one leg")
 
 
-WALKING_DIR = FIXTURES / "opensim_walking_trial"
+WALKING_DIR = REPO / "srs_drake" / "data" / "subject01_walk1"
 
 
 def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):

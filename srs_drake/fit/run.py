@@ -67,6 +67,17 @@ def opensim_trial_folder(name: str) -> Path:
                     / OPENSIM_TRIALS[name]))
 
 
+WALKING_TRIALS = {"subject01-walk": ("subject01_walk1", "subject01_leg3d")}
+"""Built-in real data: OpenSim's Gait2392 example subject01, walking trial 1, 0.8-1.2 s
+(right-leg stance), as OpenSim's tools write it; fit it with its model (second item)."""
+
+
+def data_folder(name: str) -> Path:
+    from importlib.resources import files
+
+    return Path(str(files("srs_drake") / "data" / name))
+
+
 def opensim_trial_activations() -> dict[str, float]:
     """The activations OpenSim's model held in the built-in OpenSim-made trials."""
     import json
@@ -88,11 +99,25 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
         trial.meta["direction"] = OPENSIM_TRIALS[request.trial]
         trial.meta["torque_label"] = "OpenSim model's muscle torques (OpenSim-made trial)"
         return trial
+    if request.trial in WALKING_TRIALS:
+        folder, model = WALKING_TRIALS[request.trial]
+        if description.name != model:
+            raise ValueError(f"trial {request.trial} is of the scaled subject; fit it with "
+                             f"--model {model}, not {description.name!r}")
+        request = dataclasses.replace(request, trial=str(data_folder(folder)))
+        trial = _load_folder(request, description)
+        trial.name = "subject01 walking (Gait2392 example, OpenSim 4.6)"
+        trial.meta["torque_label"] = "inverse dynamics (OpenSim, walking)"
+        return trial
     if request.trial in TRIAL_NAMES:
         if description.name not in ("standing2d", "leg3d"):
             raise ValueError(f"synthetic trials exist for the built-in models, not "
                              f"{description.name!r}; give a folder of OpenSim files")
         return _synthetic(request.trial, description.name, max(0.1, request.window))
+    return _load_folder(request, description)
+
+
+def _load_folder(request: FitRequest, description: ModelDescription) -> Trial:
     coords = fit_coordinates(description)
     rotational = {c.name: c.motion_type == "rotational" for c in description.coordinates}
     from srs_drake.musculoskeletal.plant import load_model

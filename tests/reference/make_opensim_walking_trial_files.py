@@ -1,12 +1,12 @@
 """A real walking trial's IK, ID and Muscle Analysis files, written by OpenSim's own tools.
 
-Development script: it needs the ``opensim`` package (``pip install opensim``,
-made with 4.6), which the package and its default tests do not, and OpenSim's
-Gait2392 example data of subject01 (CC BY 3.0, the OpenSim authors), which are
-read from outside the repository and never copied into it. It writes to
-``tests/fixtures/opensim_walking_trial/``, for 0.8 to 1.2 s of walking trial 1,
-mid-stance of the right leg (its foot is loaded from 0.598 to 1.428 s; the left
-foot is off the ground from 0.813 to 1.225 s and carries at most 8 N before):
+Development script: it needs the ``opensim`` package (``pip install opensim``, made with 4.6),
+which the package and its default tests do not, and OpenSim's Gait2392 example data of subject01
+(CC BY 3.0, the OpenSim authors), which are read from outside the repository and never copied
+into it. It writes to ``srs_drake/data/subject01_walk1/`` (installed with the package: the study
+fits it), for 0.8 to 1.2 s of walking trial 1, mid-stance of the right leg (its foot is loaded
+from 0.598 to 1.428 s; the left foot is off the ground from 0.813 to 1.225 s and carries at most
+8 N before):
 
 ``ik.mot``
     The example's Inverse Kinematics (``subject01_walk1_ik.mot``, 60 Hz,
@@ -29,7 +29,7 @@ foot is off the ground from 0.813 to 1.225 s and carries at most 8 N before):
     0.01 s, a grid unlike ID's. The tool writes 28 files; only these six are
     kept (the resampled coordinates file is not kept either).
 
-``tests/fixtures/opensim_walking_trial/README.md`` describes the files. The
+``srs_drake/data/subject01_walk1/README.md`` describes the files. The
 script checks what it wrote (headers, finite values, the IK rows equal to the
 source's, ID's time column within 2e-6 s of the IK's but not equal, the
 ground reactions applied, ID within 2 N or N m of the example's own
@@ -61,7 +61,7 @@ import opensim as osim
 from opensim_tools import add_muscle_analysis, run_from_setup_file
 
 REPO = Path(__file__).resolve().parents[2]
-OUT_DIR = REPO / "tests" / "fixtures" / "opensim_walking_trial"
+OUT_DIR = REPO / "srs_drake" / "data" / "subject01_walk1"
 DEFAULT_DATA_DIR = REPO.parent / "shared" / "data" / "gait2392_subject01"
 MODEL_FILE = "subject01_simbody.osim"
 IK_FILE = "subject01_walk1_ik.mot"

@@ -170,3 +170,47 @@ def test_muscle_classes_are_mapped_or_refused(tmp_path, capsys):
         read_osim(made_up)
     assert main(["import-osim", str(made_up), "--out", str(tmp_path / "x")]) == 2
     assert "FancyMuscle2031" in capsys.readouterr().err
+
+
+SCALED = REPO / "tests" / "fixtures" / "opensim_scaled_paths"
+
+
+@pytest.mark.parametrize("model_key", ["subject01", "gait10dof18musc_scaled"])
+def test_scaletool_outputs_import_exactly(tmp_path, model_key):
+    """ScaleTool outputs import without --skip-unsupported, with OpenSim's MTU lengths
+    (bound 1 mm) and moment arms (bound 2 mm) at 22 poses across the walking trial.
+    Reference: fixtures/opensim_scaled_paths (reference/make_opensim_scaled_path_reference.py;
+    OpenSim 4.6's Muscle.getLength and computeMomentArm)."""
+    ref = json.loads((SCALED / "paths.json").read_text())["models"][model_key]
+    if model_key == "subject01":
+        data = osim_models_dir()
+        source = None if data is None else (
+            data.parent / "data" / "gait2392_subject01" / "subject01_simbody.osim")
+        if source is None or not source.exists():
+            pytest.skip("the Gait2392 subject01 example is not beside the repository")
+    else:
+        source = SCALED / ref["file"]
+    out = tmp_path / model_key
+    assert main(["import-osim", str(source), "--out", str(out), "--root", "ground"]) == 0
+    model = load_model(out)
+    paths = MusclePaths(model.plant, model.description)
+    context = paths.CreateDefaultContext()
+    nv = model.plant.num_velocities()
+    names = list(model.description.muscle_names)
+    worst_length = worst_arm = 0.0
+    for pose in ref["poses"]:
+        q = model.positions({c: v for c, v in pose["coordinates"].items()
+                             if c in model.free_coordinates()})
+        paths.get_input_port().FixValue(context, np.r_[q, np.zeros(nv)])
+        length = paths.GetOutputPort("mtu_length").Eval(context)
+        arms = paths.moment_arm_matrix(context)
+        for muscle, value in pose["mtu_length"].items():
+            worst_length = max(worst_length, abs(length[names.index(muscle)] - value))
+        for muscle, by_coordinate in pose["moment_arm"].items():
+            for c, value in by_coordinate.items():
+                worst_arm = max(worst_arm, abs(arms[names.index(muscle),
+                                                    model.velocity_index(c)] - value))
+    print(f"{model_key}: {len(ref['poses'])} poses, max MTU length error {worst_length:.2e} m, "
+          f"max moment-arm error {worst_arm:.2e} m")
+    assert worst_length < 1e-3 and worst_arm < 2e-3
+    assert worst_length < 1e-9 and worst_arm < 1e-9  # what is measured: geometry is exact

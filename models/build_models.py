@@ -18,10 +18,11 @@ errors measured against OpenSim (from the reference fixtures in
 - ``leg3d``: right leg of gait2392 with the pelvis welded to the world; hip
   flexion, adduction and rotation, knee, ankle (subtalar and toes locked at
   0); its 43 right-leg muscles.
-- ``subject01_leg3d``: the same right leg, from the ScaleTool-scaled
+- ``subject01_leg3d``: the right leg of the ScaleTool-scaled
   ``subject01_simbody.osim`` of OpenSim's Gait2392 example (read from
-  ``../shared/data/gait2392_subject01``): the subject's own geometry and
-  muscle parameters, for its walking trial.
+  ``../shared/data/gait2392_subject01``), with its subtalar and toe joints free
+  (7 DOF, as its IK moves them): the subject's own geometry and muscle
+  parameters, for its walking trial.
 
 Run from the repository root::
 
@@ -88,7 +89,6 @@ MODELS = {
             name="subject01_leg3d",
             root="weld:pelvis",
             keep_bodies=("pelvis", *LEG_R),
-            lock={"subtalar_angle_r": 0.0, "mtp_angle_r": 0.0},
         ),
     ),
 }
@@ -220,13 +220,14 @@ def readme(summaries: list[dict]) -> str:
             subject = ("From the ScaleTool-scaled subject01 of OpenSim's Gait2392 example "
                        "(`subject01_simbody.osim`, CC BY 3.0): " if s["name"].startswith(
                            "subject01") else "")
+            toes = ("subtalar and toe joints free (7 DOF, as the subject's IK moves them)"
+                    if subject else "subtalar and toe joints locked at 0")
             lines += [
                 subject + "Right leg of gait2392 with the pelvis welded to the world at its "
-                "default "
-                "pose: hip flexion, adduction, rotation (three revolute joints through "
-                "massless links, body-fixed z-x-y as in OpenSim), knee, ankle; subtalar and "
-                "toe joints locked at 0; the 43 right-leg muscles (the three trunk muscles "
-                "are left out with the torso).",
+                "default pose: hip flexion, adduction, rotation (three revolute joints "
+                "through massless links, body-fixed z-x-y as in OpenSim), knee, ankle; "
+                f"{toes}; the 43 right-leg muscles (the three trunk muscles are left out with "
+                "the torso).",
                 "",
             ]
         for h in s["hinges"]:

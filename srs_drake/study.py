@@ -318,7 +318,7 @@ def _walking_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
         f"**Walking, not a perturbation.** {WALK_WINDOW * 1e3:g} ms of the right leg's stance "
         f"({WALK_START:g}-{WALK_START + WALK_WINDOW:g} s of walking trial 1) of the "
         "ScaleTool-scaled subject01, fitted with its own right-leg model "
-        "(`subject01_leg3d`: 5 DOF, 43 muscles): inverse-dynamics torques from OpenSim's "
+        "(`subject01_leg3d`: 7 DOF, 43 muscles): inverse-dynamics torques from OpenSim's "
         "InverseDynamicsTool (GRF applied, coordinates filtered at 6 Hz), MTU lengths and "
         "moment arms from its MuscleAnalysis (written by "
         "`tests/reference/make_opensim_walking_trial_files.py`; data CC BY 3.0, the OpenSim "

@@ -447,11 +447,13 @@ def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):
     """A folder written by OpenSim's tools (reference/make_opensim_walking_trial_files.py):
     ID with 6 Hz-filtered times (1e-6 s off the IK's), MuscleAnalysis at 100 Hz against ID's
     60 Hz. ``--start`` places a 50 ms window inside; the MuscleAnalysis is interpolated onto
-    the ID grid; the files and their sha256 are recorded. The scaled subject's model agrees
-    with the recorded lengths except where it locks the subtalar joint (peronei); the generic
-    leg3d model does not, and says so."""
+    the ID grid; the files and their sha256 are recorded. The scaled subject's own model
+    agrees with the recorded lengths; the generic leg3d model does not, and says so."""
     out = tmp_path / "walk"
-    with pytest.warns(UserWarning) as caught:
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         assert main(["fit", "--trial", str(WALKING_DIR), "--model", "subject01_leg3d",
                      "--start", "0.95", "--window", "0.05", "--onset", "steady", "--no-srs",
                      "--weight", "1", "--out", str(out)]) == 0
@@ -461,40 +463,37 @@ def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):
     roles = {r["role"] for r in summary["trial_files"]}
     assert {"inverse dynamics", "muscle analysis lengths", "inverse kinematics"} <= roles
     assert all(len(r["sha256"]) == 64 for r in summary["trial_files"])
-    mismatch = [str(w.message) for w in caught if "recorded MTU lengths" in str(w.message)]
-    assert len(mismatch) == 1 and "per_brev_r" in mismatch[0]
+    # The subject's own model made these lengths: no mismatch warning (the isometric-onset
+    # warning does not apply either: the onset is steady).
+    assert not [w for w in caught if "recorded MTU lengths" in str(w.message)]
     from srs_drake.fit.checks import length_mismatch
     from srs_drake.musculoskeletal.model_files import load_model_description as describe
 
     trial = load_opensim_trial(WALKING_DIR, describe("subject01_leg3d").muscle_names,
-                               ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r",
-                                "knee_angle_r", "ankle_angle_r"))
+                               load_model("subject01_leg3d").free_coordinates())
     assert trial.time.size == 25  # the ID grid
     generic = length_mismatch(trial, load_model("leg3d"))
     subject = length_mismatch(trial, load_model("subject01_leg3d"))
     assert sum(v > 2e-3 for v in generic.values()) > 30
-    # Muscles that do not reach the foot (the subtalar and toe joints are locked in the
-    # model, not in the IK) have OpenSim's lengths: print rounding of the files (5e-9 m)
-    # plus the interpolation from 100 Hz onto the ID grid.
-    description = describe("subject01_leg3d")
-    foot = {description.muscle_names[p.muscle] for p in description.points
-            if p.body in ("calcn_r", "toes_r")}
-    above = [v for m, v in subject.items() if m not in foot]
-    assert len(above) > 25 and max(above) < 1e-4
-    assert max(subject.values()) < 3e-3
+    # The subject's model has OpenSim's lengths at the trial's poses: print rounding of the
+    # files plus the interpolation from 100 Hz onto the ID grid.
+    assert max(subject.values()) < 1e-5
+    with pytest.warns(UserWarning, match=r"differ from model leg3d's .* for \d+ of 43 muscles"):
+        from srs_drake.fit.checks import check_trial_against_model
+
+        check_trial_against_model(trial.select(coordinates=trial.coordinates[:5]),
+                                  load_model("leg3d"))
 
 
 def test_ik_and_id_only_folder_uses_the_model(tmp_path):
     """Without Muscle Analysis files the MTU lengths and moment arms come from the model at
     the IK poses, checked against OpenSim's Muscle Analysis of the same trial: within 1e-6 m
-    at the common samples for the muscles that do not reach the foot, within 3 mm for those
-    that do (the model locks the subtalar and toe joints, the IK does not)."""
+    at the samples the files share, within 0.2 mm (interpolation) elsewhere."""
     folder = tmp_path / "ik_id"
     folder.mkdir()
     for name in ("ik.mot", "id.sto"):
         shutil.copy(WALKING_DIR / name, folder / name)
-    coords = ("hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r",
-              "ankle_angle_r")
+    coords = load_model("subject01_leg3d").free_coordinates()
     description = load_model_description("subject01_leg3d")
     names = description.muscle_names
     with pytest.raises(TrialFileError, match="no Muscle Analysis files, and no model given"):
@@ -502,9 +501,7 @@ def test_ik_and_id_only_folder_uses_the_model(tmp_path):
     computed = load_opensim_trial(folder, names, coords, model=load_model("subject01_leg3d"))
     recorded = load_opensim_trial(WALKING_DIR, names, coords)
     assert "MusclePaths" in computed.meta["lengths_and_moment_arms"]
-    foot = {names[p.muscle] for p in description.points if p.body in ("calcn_r", "toes_r")}
-    upper = [i for i, m in enumerate(names) if m not in foot]
-    assert len(upper) > 25
+    upper = list(range(len(names)))
     # Every third ID row (every 50 ms) is also a Muscle Analysis row; between them the
     # recorded values are interpolated (the fixture's 100 Hz poses were resampled linearly).
     same = slice(0, None, 3)
@@ -514,7 +511,7 @@ def test_ik_and_id_only_folder_uses_the_model(tmp_path):
                                recorded.moment_arms[same][:, upper], atol=1e-6)
     np.testing.assert_allclose(computed.mtu_length[:, upper], recorded.mtu_length[:, upper],
                                atol=2e-4)
-    assert np.max(np.abs(computed.mtu_length - recorded.mtu_length)) < 3e-3
+    assert np.max(np.abs(computed.mtu_length - recorded.mtu_length)) < 1e-3  # issue 9: 1 mm
     outcome = run_fit(FitRequest(trial=str(folder), model="subject01_leg3d", start=0.95,
                                  window=0.03, onset="steady", srs=False, weight=1.0,
                                  check_consistency=False))

@@ -24,9 +24,10 @@ from 0.598 to 1.428 s; the left foot is off the ground from 0.813 to 1.225 s and
 ``subject01_walk1_MuscleAnalysis_Length.sto``, ``..._MomentArm_<coordinate>.sto``
     Outputs of ``AnalyzeTool`` with a ``MuscleAnalysis`` (all 92 muscles;
     moment arms about hip_flexion_r, hip_adduction_r, hip_rotation_r,
-    knee_angle_r, ankle_angle_r) on ``ik.mot`` resampled to 100 Hz with
-    ``Storage::resampleLinear``, so these six files have 41 rows every
-    0.01 s, a grid unlike ID's. The tool writes 28 files; only these six are
+    knee_angle_r, ankle_angle_r, subtalar_angle_r, mtp_angle_r) on ``ik.mot``
+    resampled to 100 Hz with ``Storage::resampleLinear``, so these eight files
+    have 41 rows every 0.01 s, a grid unlike ID's. The tool writes 28 files;
+    only these eight are
     kept (the resampled coordinates file is not kept either).
 
 ``srs_drake/data/subject01_walk1/README.md`` describes the files. The
@@ -79,6 +80,8 @@ MOMENT_ARM_COORDINATES = (
     "hip_rotation_r",
     "knee_angle_r",
     "ankle_angle_r",
+    "subtalar_angle_r",
+    "mtp_angle_r",
 )
 MA_COORDINATES = "coordinates_100Hz.mot"  # scratch input of the AnalyzeTool
 

@@ -87,4 +87,4 @@ def test_console_script_study(tmp_path):
     assert all(r["status"] == "converged" for r in data["walking"])
     assert (tmp_path / "walking_srs" / "fit.png").exists()
     walking = json.loads((tmp_path / "walking_no_srs" / "summary.json").read_text())
-    assert walking["onset"] == "steady" and len(walking["trial_files"]) == 8
+    assert walking["onset"] == "steady" and len(walking["trial_files"]) == 3 + 7  # ID, MA, IK

@@ -92,10 +92,12 @@ class LinearFunction(OsimFunction):
         return self.slope == 1.0 and self.intercept == 0.0
 
 
-class _CubicSpline(OsimFunction):
-    """Piecewise cubic ``y_k + b_k dx + c_k dx^2 + d_k dx^3`` on ``[x_k, x_k+1]``."""
+class _KnotFunction(OsimFunction):
+    """A function given by knots ``x`` and values ``y`` (validated, compared by them)."""
 
-    def __init__(self, x, y):
+    strictly_increasing = True
+
+    def _set_knots(self, x, y) -> None:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         if x.ndim != 1 or x.shape != y.shape or x.size < 2:
@@ -103,9 +105,33 @@ class _CubicSpline(OsimFunction):
                              f"got {x.size} x and {y.size} y values")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
             raise ValueError(f"{self.kind}: x and y must be finite")
-        if np.any(np.diff(x) <= 0):
-            raise ValueError(f"{self.kind}: x values must increase strictly")
+        steps = np.diff(x)
+        if np.any(steps <= 0) if self.strictly_increasing else np.any(steps < 0):
+            raise ValueError(f"{self.kind}: x values must "
+                             + ("increase strictly" if self.strictly_increasing
+                                else "not decrease"))
         self.x, self.y = x, y
+
+    def to_dict(self):
+        return {"type": self.kind, "x": self.x.tolist(), "y": self.y.tolist()}
+
+    def __eq__(self, other):
+        return (type(self) is type(other) and np.array_equal(self.x, other.x)
+                and np.array_equal(self.y, other.y))
+
+    def __hash__(self):
+        return hash((self.kind, self.x.tobytes(), self.y.tobytes()))
+
+    def __repr__(self):
+        return f"{self.kind}({self.x.size} knots on [{self.x[0]:g}, {self.x[-1]:g}])"
+
+
+class _CubicSpline(_KnotFunction):
+    """Piecewise cubic ``y_k + b_k dx + c_k dx^2 + d_k dx^3`` on ``[x_k, x_k+1]``."""
+
+    def __init__(self, x, y):
+        self._set_knots(x, y)
+        x, y = self.x, self.y
         self.b, self.c, self.d = self._coefficients(x, y)
         self._lists = tuple(a.tolist() for a in (self.x, self.y, self.b, self.c, self.d))
 
@@ -147,19 +173,6 @@ class _CubicSpline(OsimFunction):
         x, k, dx = self._locate(x)
         inside = self.b[k] + dx * (2.0 * self.c[k] + 3.0 * dx * self.d[k])
         return np.where(x < self.x[0], self.b[0], np.where(x > self.x[-1], self.b[-1], inside))
-
-    def to_dict(self):
-        return {"type": self.kind, "x": self.x.tolist(), "y": self.y.tolist()}
-
-    def __eq__(self, other):
-        return (type(self) is type(other) and np.array_equal(self.x, other.x)
-                and np.array_equal(self.y, other.y))
-
-    def __hash__(self):
-        return hash((self.kind, self.x.tobytes(), self.y.tobytes()))
-
-    def __repr__(self):
-        return f"{self.kind}({self.x.size} knots on [{self.x[0]:g}, {self.x[-1]:g}])"
 
 
 def _solve_tridiagonal(lower, diag, upper, rhs):
@@ -290,21 +303,14 @@ def _opensim_segment(xs: list, x: float) -> int:
 _KNOT_TOLERANCE = 2e-13  # OpenSim's: within it of an end knot, the end value holds
 
 
-class _Piecewise(OsimFunction):
+class _Piecewise(_KnotFunction):
     """Knots shared by OpenSim's piecewise-linear and piecewise-constant functions."""
 
+    strictly_increasing = False
+
     def __init__(self, x, y):
-        x = np.asarray(x, dtype=float)
-        y = np.asarray(y, dtype=float)
-        if x.ndim != 1 or x.shape != y.shape or x.size < 2:
-            raise ValueError(f"{self.kind}: needs matching x and y with at least 2 points, "
-                             f"got {x.size} x and {y.size} y values")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise ValueError(f"{self.kind}: x and y must be finite")
-        if np.any(np.diff(x) < 0):
-            raise ValueError(f"{self.kind}: x values must not decrease")
-        self.x, self.y = x, y
-        self._xs, self._ys = x.tolist(), y.tolist()
+        self._set_knots(x, y)
+        self._xs, self._ys = self.x.tolist(), self.y.tolist()
 
     def value(self, x):
         return np.vectorize(lambda v: self.scalar(float(v))[0], otypes=[float])(x)
@@ -314,16 +320,6 @@ class _Piecewise(OsimFunction):
 
     def curvature(self, x: float) -> float:
         return 0.0
-
-    def to_dict(self):
-        return {"type": self.kind, "x": self.x.tolist(), "y": self.y.tolist()}
-
-    def __eq__(self, other):
-        return (type(self) is type(other) and np.array_equal(self.x, other.x)
-                and np.array_equal(self.y, other.y))
-
-    def __hash__(self):
-        return hash((self.kind, self.x.tobytes(), self.y.tobytes()))
 
 
 class PiecewiseLinearFunction(_Piecewise):

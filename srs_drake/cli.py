@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake import __version__
+from srs_drake.errors import SrsDrakeError
 
 
 def _add_stretch(sub) -> None:
@@ -32,6 +33,7 @@ def _add_stretch(sub) -> None:
     p.add_argument("--no-srs", action="store_true", help="run only without SRS")
     p.add_argument("--out", type=Path, default=Path("results/stretch"),
                    help="output folder (results/stretch)")
+    _add_overwrite(p)
     p.set_defaults(func=_run_stretch)
 
 
@@ -61,7 +63,7 @@ def _run_stretch(args) -> int:
         print(f"{int(r['srs']):>3} {r['speed_lM0_per_s']:>6g} "
               f"{r['pre_stretch_tendon_force_N']:>8.1f} {r['force_ratio_end_of_ramp']:>10.3f} "
               f"{r['fiber_stretch_end_of_ramp']:>12.5f} {crossing:>13}")
-    print(f"wrote {paths['csv']}, {paths['png']}, {paths['json']} ({wall:.2f} s)")
+    print(f"wrote {_names(args, paths.values())} ({wall:.2f} s)")
     return 0
 
 
@@ -83,6 +85,7 @@ def _add_perturb(sub) -> None:
                    help="baseline activations (muscle,activation), e.g. from srs-drake fit, "
                    "instead of the least-effort balance")
     p.add_argument("--out", type=Path, default=Path("results/perturb"), help="output folder")
+    _add_overwrite(p)
     p.set_defaults(func=_run_perturb)
 
 
@@ -108,7 +111,7 @@ def _run_perturb(args) -> int:
     result = simulate_perturbation(options)
     paths = write_perturbation_outputs(result, args.out)
     print(format_summary(summarize(result)))
-    print(f"wrote {paths['csv']}, {paths['json']}, {paths['png']}")
+    print(f"wrote {_names(args, paths.values())}")
     return 0
 
 
@@ -159,6 +162,7 @@ def _add_fit(sub) -> None:
                        help="one effort weight (N^2 m^2 s) instead of the sweep")
     group.add_argument("--tradeoff", action="store_true", help="sweep the weight (default)")
     p.add_argument("--out", type=Path, default=Path("results/fit"), help="output folder")
+    _add_overwrite(p)
     p.set_defaults(func=_run_fit)
 
 
@@ -198,7 +202,7 @@ def _run_fit(args) -> int:
     bounds = active_bounds(outcome)
     print(f"active bounds ({len(bounds)} of {len(outcome.trial.muscles)} muscles): "
           + ("; ".join(f"{m}: {', '.join(b)}" for m, b in bounds.items()) or "none"))
-    print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    print(f"wrote {_names(args, paths.values())}")
     return 0
 
 
@@ -207,6 +211,7 @@ def _add_study(sub) -> None:
                        description="Run every analysis of the package on the built-in default "
                        "model and write DIR/report.md with its figures and key numbers.")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (results)")
+    _add_overwrite(p)
     p.add_argument("--low-activation", type=float, default=0.03,
                    help="the low activation of the stretch test (0.03)")
     p.set_defaults(func=_run_study)
@@ -216,7 +221,7 @@ def _run_study(args) -> int:
     from srs_drake.study import StudyOptions, run_study
 
     report = run_study(StudyOptions(out=args.out, low_activation=args.low_activation))
-    print(f"wrote {report}")
+    print(f"wrote {_names(args, [report])}")
     return 0
 
 
@@ -239,6 +244,7 @@ def _add_import_osim(sub) -> None:
                        "DIR/model.sdf (Drake Parser), DIR/muscles.json and DIR/model.json.")
     p.add_argument("file", type=Path, help="the .osim file")
     p.add_argument("--out", type=Path, required=True, help="output folder")
+    _add_overwrite(p)
     p.add_argument("--name", help="model name (default: the file's stem)")
     p.add_argument("--root", default="ground",
                    help="ground (default), weld:<body> or platform:<body>")
@@ -285,7 +291,7 @@ def _run_import_osim(args) -> int:
     )
     spec = build_spec(osim, options)
     paths = write_model_directory(spec, osim, args.out, f"srs-drake import-osim {args.file.name}")
-    print(f"wrote {paths['sdf']}, {paths['muscles']}, {paths['model']}: {len(spec.links)} links, "
+    print(f"wrote {_names(args, paths.values())}: {len(spec.links)} links, "
           f"{sum(j.coordinate is not None for j in spec.joints)} degrees of freedom, "
           f"{len(spec.muscles)} muscles")
     if spec.dropped_muscles:
@@ -341,12 +347,33 @@ def _run_paths(args) -> int:
     return 0
 
 
+def _add_overwrite(p) -> None:
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace earlier results in --out as a whole (without it, a folder "
+                   "of earlier results is refused)")
+
+
+def _names(args, paths) -> str:
+    """Written files as they will be named once the result set is in place."""
+    final = getattr(args, "final_out", None)
+    shown = []
+    for path in paths:
+        path = Path(path)
+        try:
+            shown.append(str(final / path.relative_to(args.out)) if final else str(path))
+        except ValueError:
+            shown.append(str(path))
+    return ", ".join(shown)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="srs-drake",
         description="Hill-type muscles with short-range stiffness (SRS) on Drake.",
     )
     parser.add_argument("--version", action="version", version=f"srs-drake {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an internal error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_stretch(sub)
     _add_import_osim(sub)
@@ -358,14 +385,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _run(args) -> int:
+    """The command, writing its results as one set when it has an ``--out``."""
+    if getattr(args, "out", None) is None:
+        return args.func(args)
+    from srs_drake import provenance
+    from srs_drake.results import result_set
+
+    with result_set(args.out, provenance.command_line(), args.overwrite) as staging:
+        args.final_out, args.out = args.out, staging
+        code = args.func(args)
+        if code != 0:
+            raise SrsDrakeError(f"{args.command} did not complete (status {code})")
+    return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """``srs-drake``: user errors as one line (exit 2), internal errors as one line with the
+    way to see the traceback (exit 1), Ctrl-C as one line (exit 130); results as a set."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
-    except ValueError as err:
+        return _run(args)
+    except ValueError as err:  # SrsDrakeError and the validation of numbers
         print(f"srs-drake {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"srs-drake {args.command}: interrupted; nothing was written", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - the one place internal errors are reported
+        if args.debug:
+            raise
+        print(f"srs-drake {args.command}: internal error: {type(err).__name__}: {err} "
+              "(run 'srs-drake --debug ...' for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

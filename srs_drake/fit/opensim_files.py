@@ -16,8 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 
-class TrialFileError(ValueError):
+
+class TrialFileError(SrsDrakeError):
     """A trial file that is missing, malformed, or inconsistent with the others."""
 
 

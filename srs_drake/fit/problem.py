@@ -56,6 +56,7 @@ from pydrake.planning import DirectCollocation
 from pydrake.systems.primitives import LinearSystem
 
 from srs_drake import snopt
+from srs_drake.errors import SrsDrakeError
 from srs_drake.fit.condensed import MarchError, ReducedResult, solve_reduced
 from srs_drake.fit.trial import Trial
 from srs_drake.muscle import mechanics
@@ -79,7 +80,7 @@ ONSETS = ("isometric", "steady")
 MOVING_ONSET_SPEED = 0.01  # of vmax lM0: an isometric onset warns above this MTU speed
 
 
-class FitError(RuntimeError):
+class FitError(SrsDrakeError):
     """The optimizer did not converge: no result."""
 
 

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle.mechanics import FIBER_PROJECTION_FLOOR
 
 
@@ -79,7 +80,7 @@ def check_inputs(names, p, *, normalized_tendon_force=None, activation=None, mtu
         check_finite(mtu_velocity, names, "mtu_velocity")
 
 
-class CompressiveForceError(ValueError):
+class CompressiveForceError(SrsDrakeError):
     """A muscle's tendon force is negative: the muscle would push (SPEC 2.1)."""
 
 

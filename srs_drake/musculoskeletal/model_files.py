@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake import __version__, provenance
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.osim.drake_model import DrakeModelSpec
 from srs_drake.osim.functions import OsimFunction, function_from_dict
@@ -33,7 +34,7 @@ LICENSE_NOTE = (
 )
 
 
-class ModelFileError(ValueError):
+class ModelFileError(SrsDrakeError):
     """A model directory that is missing, incomplete or inconsistent."""
 
 

@@ -37,6 +37,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.osim.functions import Constant, LinearFunction
 from srs_drake.osim.kinematics import (
     body_poses_in_ground,
@@ -53,7 +54,7 @@ PLATFORM = "platform"
 PLATFORM_JOINT = "platform_tx"
 
 
-class ModelBuildError(ValueError):
+class ModelBuildError(SrsDrakeError):
     """The OpenSim model cannot be expressed with the options given."""
 
 

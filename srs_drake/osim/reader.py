@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.osim.functions import (
     Constant,
     GCVSpline,
@@ -83,7 +84,7 @@ MUSCLE_CLASS_MAPPING: dict[str, str] = {
 """The OpenSim muscle classes the importer maps, and how; any other class is an error."""
 
 
-class OsimImportError(ValueError):
+class OsimImportError(SrsDrakeError):
     """An .osim file that cannot be read, or holds something unsupported."""
 
 

@@ -38,11 +38,13 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 from pydrake.trajectories import PiecewisePolynomial
 
+from srs_drake.errors import SrsDrakeError
+
 RADAU5 = "radau5"
 ABSOLUTE_TOLERANCE_RATIO = 1e-2  # atol = accuracy * this
 
 
-class IntegrationError(RuntimeError):
+class IntegrationError(SrsDrakeError):
     """The integrator stopped before the end of the simulation."""
 
 

@@ -53,6 +53,9 @@ LOGGED_PORTS = ("tendon_length", "fiber_length", "srs_fiber_stretch", "tendon_fo
                 "srs_force", "active_fiber_force", "passive_fiber_force", "pennation_angle")
 
 
+MAX_SPEED = 10.0  # lM0/s: the maximum contraction velocity of the built-in muscles
+
+
 @dataclasses.dataclass(frozen=True)
 class StretchProtocol:
     """What to stretch and how; speeds in optimal fiber lengths per second."""
@@ -74,6 +77,11 @@ class StretchProtocol:
         speeds = tuple(float(s) for s in self.speeds)
         if not speeds or any(not np.isfinite(s) or s < 0 for s in speeds):
             raise ValueError(f"speeds must be non-negative numbers (lM0/s), got {self.speeds!r}")
+        fast = [s for s in speeds if s > MAX_SPEED]
+        if fast:
+            raise ValueError(f"speed {fast[0]:g} lM0/s: at most {MAX_SPEED:g} lM0/s, the "
+                             "muscles' maximum contraction velocity (faster stretches take "
+                             "minutes to integrate and leave the force-velocity curve's range)")
         object.__setattr__(self, "speeds", speeds)
         for name in ("ramp_duration", "hold", "sample_period", "integrator_accuracy",
                      "max_step"):

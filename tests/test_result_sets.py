@@ -92,3 +92,35 @@ def test_user_errors_derive_from_one_base():
     for cls in (TrialFileError, FitError, CompressiveForceError, ModelFileError,
                 ModelBuildError, OsimImportError, IntegrationError):
         assert issubclass(cls, SrsDrakeError) and issubclass(cls, ValueError)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["stretch", "--speed", "100"], "speed 100 lM0/s: at most 10 lM0/s"),
+    (["fit", "--window", "5"], "window 5 s: at most 0.5 s"),
+    (["fit", "--window", "1"], "window 1 s: at most 0.5 s"),
+])
+def test_long_work_is_refused_with_the_admissible_range(tmp_path, capsys, argv, message):
+    """Inputs that used to run for minutes (or without end) are refused at once."""
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_import_options_are_validated_at_the_door(tmp_path, capsys):
+    """--lock within the coordinate's range and finite; --mass-scale and --force-scale of
+    known bodies and muscles, positive: errors naming the option, nothing written."""
+    from helpers import mini_osim
+
+    path = mini_osim(tmp_path)
+    for option, message in (
+        (["--lock", "knee_angle=nan"], "--lock knee_angle=nan: outside the coordinate's range"),
+        (["--lock", "knee_angle=200"], "--lock knee_angle=3.49"),
+        (["--lock", "kneee=10"], "--lock: unknown coordinate 'kneee'"),
+        (["--mass-scale", "shank=-1"], "--mass-scale shank=-1.0: must be a positive number"),
+        (["--force-scale", "quadd=2"], "--force-scale quadd: unknown muscle"),
+        (["--force-scale", "quad=0"], "--force-scale quad=0.0: must be a positive number"),
+    ):
+        out = tmp_path / "model"
+        assert main(["import-osim", str(path), "--out", str(out), *option]) == 2, option
+        assert message in capsys.readouterr().err, option
+        assert not out.exists()

@@ -77,6 +77,7 @@ SNOPT_SETTINGS = (
 
 
 ONSETS = ("isometric", "steady")
+MAX_WINDOW = 0.5  # s: longer windows are refused (minutes of solving, synthetic trials grow)
 MOVING_ONSET_SPEED = 0.01  # of vmax lM0: an isometric onset warns above this MTU speed
 
 
@@ -109,6 +110,9 @@ class FitOptions:
                 raise ValueError(f"{name} must be positive, got {value!r}")
         if self.onset not in ONSETS:
             raise ValueError(f"unknown onset {self.onset!r}; use {' or '.join(ONSETS)}")
+        if self.window > MAX_WINDOW:
+            raise ValueError(f"window {self.window:g} s: at most {MAX_WINDOW:g} s (SPEC 5 fits "
+                             "the first 50 or 100 ms; longer windows run for minutes)")
         if self.max_activation > 1.0:
             raise ValueError(f"max_activation must be at most 1, got {self.max_activation!r}")
         if self.knot_interval > self.window:

@@ -146,13 +146,14 @@ def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict
 
 
 def run_fit(request: FitRequest, progress=None) -> FitOutcome:
-    description = load_model_description(request.model)
-    trial = load_trial(request, description)
+    # The options first: a bad one is refused before any trial is loaded or simulated.
     options = FitOptions(window=request.window, srs=request.srs,
                          tendon_stiffness_scale=request.tendon_stiffness_scale,
                          start=request.start, max_activation=request.max_activation,
                          onset=request.onset,
                          mtu_length_tolerance=request.length_tolerance_mm * 1e-3)
+    description = load_model_description(request.model)
+    trial = load_trial(request, description)
     problem = ActivationProblem(trial, description.muscle_parameters, options)
     if trial.kinematics and not trial.synthetic:
         from srs_drake.fit.checks import check_trial_against_model

@@ -353,9 +353,29 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     if unknown:
         raise ModelBuildError(f"unknown body/bodies {sorted(unknown)}; bodies in {model.name}: "
                               f"{', '.join(model.bodies)}")
-    for name in list(options.lock) + [c for c in options.mass_scale]:
-        if name not in model.coordinates and name not in model.bodies:
-            raise ModelBuildError(f"unknown coordinate or body {name!r}")
+    for name, value in options.lock.items():
+        if name not in model.coordinates:
+            raise ModelBuildError(f"--lock {name}: unknown coordinate; coordinates in "
+                                  f"{model.name}: {', '.join(model.coordinates)}")
+        lo, hi = model.coordinates[name].range
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ModelBuildError(
+                f"--lock {name}={value!r}: outside the coordinate's range [{lo:.6g}, {hi:.6g}] "
+                f"(radians for angles, which --lock takes in degrees: "
+                f"[{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg)")
+    for name, value in options.mass_scale.items():
+        if name not in model.bodies:
+            raise ModelBuildError(f"--mass-scale {name}: unknown body; bodies in {model.name}: "
+                                  f"{', '.join(model.bodies)}")
+        if not (math.isfinite(value) and value > 0):
+            raise ModelBuildError(f"--mass-scale {name}={value!r}: must be a positive number")
+    muscle_names = {m.name for m in model.muscles}
+    for name, value in options.force_scale.items():
+        if name != "*" and name not in muscle_names:
+            raise ModelBuildError(f"--force-scale {name}: unknown muscle; muscles in "
+                                  f"{model.name}: {', '.join(sorted(muscle_names))}")
+        if not (math.isfinite(value) and value > 0):
+            raise ModelBuildError(f"--force-scale {name}={value!r}: must be a positive number")
     q_fixed = {c.name: c.default_value for c in model.coordinates.values() if c.locked}
     q_fixed.update({k: float(v) for k, v in options.lock.items()})
 

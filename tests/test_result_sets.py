@@ -124,3 +124,41 @@ def test_import_options_are_validated_at_the_door(tmp_path, capsys):
         assert main(["import-osim", str(path), "--out", str(out), *option]) == 2, option
         assert message in capsys.readouterr().err, option
         assert not out.exists()
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("<optimal_fiber_length>0.09</optimal_fiber_length>",
+     "<optimal_fiber_length>-0.09</optimal_fiber_length>", "muscle 'quad': optimal_fiber_length"),
+    ("<optimal_fiber_length>0.09</optimal_fiber_length>",
+     "<optimal_fiber_length>0</optimal_fiber_length>", "muscle 'quad': optimal_fiber_length"),
+    ("<max_isometric_force>3000</max_isometric_force>",
+     "<max_isometric_force>-3000</max_isometric_force>", "muscle 'quad': max_isometric_force"),
+    ("<tendon_slack_length>0.25</tendon_slack_length>",
+     "<tendon_slack_length>-0.25</tendon_slack_length>", "muscle 'quad': tendon_slack_length"),
+    ("<pennation_angle_at_optimal>0.05</pennation_angle_at_optimal>",
+     "<pennation_angle_at_optimal>2</pennation_angle_at_optimal>",
+     "muscle 'quad': pennation_angle_at_optimal"),
+])
+def test_import_never_writes_a_model_the_package_refuses(tmp_path, capsys, old, new, message):
+    from helpers import mini_osim
+
+    path = mini_osim(tmp_path)
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+    out = tmp_path / "model"
+    assert main(["import-osim", str(path), "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_import_refuses_two_muscles_with_one_name(tmp_path, capsys):
+    from helpers import mini_osim
+
+    path = mini_osim(tmp_path)
+    text = path.read_text()
+    start = text.index("<Thelen2003Muscle")
+    end = text.index("</Thelen2003Muscle>") + len("</Thelen2003Muscle>")
+    path.write_text(text[:end] + text[start:end] + text[end:])
+    assert main(["import-osim", str(path), "--out", str(tmp_path / "m")]) == 2
+    assert "duplicate muscle names ['quad']" in capsys.readouterr().err

@@ -38,9 +38,27 @@ class ModelFileError(SrsDrakeError):
     """A model directory that is missing, incomplete or inconsistent."""
 
 
+MUSCLE_FIELDS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+                 "pennation_angle_at_optimal", "max_contraction_velocity")
+
+
+def muscle_parameters_of(rows) -> MuscleParameters:
+    """The validated ``MuscleParameters`` of a model's muscle rows (``muscles.json``):
+    errors name the muscle and the value (``muscle.validation``)."""
+    return MuscleParameters.create(names=[m["name"] for m in rows],
+                                   **{f: [m[f] for m in rows] for f in MUSCLE_FIELDS})
+
+
 def write_model_directory(spec: DrakeModelSpec, osim: OsimModel, out_dir: Path,
                           generated_by: str, extra: dict | None = None) -> dict[str, Path]:
-    """Write the three files of a model directory (each written whole)."""
+    """Write the three files of a model directory (each written whole), after the checks
+    that loading it applies: a folder the package would refuse is never written."""
+    if not spec.muscles:
+        raise ModelFileError(f"{osim.source}: no muscles to write")
+    try:
+        muscle_parameters_of(spec.muscles)
+    except ValueError as err:
+        raise ModelFileError(f"{Path(osim.source).name}: {err}") from None
     out_dir = Path(out_dir)
     source = Path(osim.source)
     sha = hashlib.sha256(source.read_bytes()).hexdigest() if source.exists() else None
@@ -212,10 +230,7 @@ def load_model_description(name_or_dir: str | Path) -> ModelDescription:
     rows = muscles["muscles"]
     if not rows:
         raise ModelFileError(f"{directory / 'muscles.json'}: no muscles")
-    fields = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
-              "pennation_angle_at_optimal", "max_contraction_velocity")
-    params = MuscleParameters.create(names=[m["name"] for m in rows],
-                                     **{f: [m[f] for m in rows] for f in fields})
+    params = muscle_parameters_of(rows)
     known = {c.name for c in coords}
     points = []
     for i, m in enumerate(rows):

@@ -97,6 +97,13 @@ def test_import_osim_cli_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "WrapCylinder[cyl]" in err and "not supported" in err
     assert not (tmp_path / "o").exists()
+    # Skipping the wrap leaves the muscle out whole; with no muscle left the folder would
+    # be refused on loading, so it is not written.
+    assert main(["import-osim", str(path), "--out", str(tmp_path / "o"),
+                 "--skip-unsupported"]) == 2
+    assert "no muscles to write" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+    path = mini_osim(tmp_path, extra_forces='<CoordinateLimitForce name="limit"/>')
     assert main(["import-osim", str(path), "--out", str(tmp_path / "o"),
                  "--skip-unsupported"]) == 0
     assert "warning: mini.osim: skipped unsupported elements" in capsys.readouterr().err

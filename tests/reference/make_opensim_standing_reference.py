@@ -65,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 import opensim as osim
-from opensim_tools import add_muscle_analysis, run_from_setup_file
+from opensim_tools import add_muscle_analysis, read_storage_file, run_from_setup_file, time_strings
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 
@@ -647,15 +647,6 @@ def run_inverse_dynamics(model_path: Path, work: Path) -> Path:
     return work / "analyze" / "inverse_dynamics_tool.sto"
 
 
-def read_storage_file(path: Path):
-    """(header lines before 'endheader', column labels, data, raw time strings)."""
-    lines = path.read_text().splitlines()
-    end = lines.index("endheader")
-    labels = lines[end + 1].split("\t")
-    rows = [line.split("\t") for line in lines[end + 2:] if line.strip()]
-    data = np.array([[float(x) for x in row] for row in rows])
-    return lines[:end], labels, data, [row[0].strip() for row in rows]
-
 
 def make_trial(model_path: Path, sim: dict, names, work: Path) -> dict:
     """Write one trial folder's files into ``work``; check them against ``sim``."""
@@ -670,9 +661,9 @@ def make_trial(model_path: Path, sim: dict, names, work: Path) -> dict:
 
     files = {name: read_storage_file(work / name) for name in TRIAL_FILES}
     n = sim["time"].size
-    times = files["ik.mot"][3]
+    times = time_strings(files["ik.mot"][3])
     for name, (header, labels, data, raw) in files.items():
-        assert raw == times, f"{name}: time column differs from ik.mot"
+        assert time_strings(raw) == times, f"{name}: time column differs from ik.mot"
         assert data.shape == (n, len(labels)), (name, data.shape)
         assert np.all(np.isfinite(data)), f"{name}: non-finite values"
         assert np.allclose(data[:, 0], sim["time"], atol=1e-12, rtol=0), name

@@ -46,7 +46,13 @@ from pathlib import Path
 
 import numpy as np
 import opensim as osim
-from opensim_tools import add_muscle_analysis, run_from_setup_file
+from opensim_tools import (
+    add_muscle_analysis,
+    is_rotational,
+    read_storage_file,
+    run_from_setup_file,
+    time_strings,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 OUT_DIR = REPO / "tests" / "fixtures" / "opensim_trial"
@@ -128,22 +134,10 @@ def coordinate_values(model, t):
     return [c.getName() for c in coords], q, qd, qdd
 
 
-def is_rotational(coordinate) -> bool:
-    return coordinate.getMotionType() == 1  # Coordinate::Rotational
-
 
 # --------------------------------------------------------------------------
 # Reading the written files (plain text, as a test would).
 # --------------------------------------------------------------------------
-def read_storage_file(path: Path):
-    """(header lines before 'endheader', column labels, data, raw time strings)."""
-    lines = path.read_text().splitlines()
-    end = lines.index("endheader")
-    labels = lines[end + 1].split("\t")
-    rows = [line.split("\t") for line in lines[end + 2 :] if line.strip()]
-    data = np.array([[float(x) for x in row] for row in rows])
-    return lines[:end], labels, data, [row[0].strip() for row in rows]
-
 
 # --------------------------------------------------------------------------
 # The three tools.
@@ -247,9 +241,9 @@ def check_outputs(model_path: Path, t, work: Path) -> None:
     n = t.size
 
     # Identical time columns, as text, on the intended grid.
-    times = files["ik.mot"][3]
+    times = time_strings(files["ik.mot"][3])
     for name, (_, _, data, raw) in files.items():
-        assert raw == times, f"{name}: time column differs from ik.mot"
+        assert time_strings(raw) == times, f"{name}: time column differs from ik.mot"
         assert data.shape[0] == n, name
         assert np.all(np.isfinite(data)), f"{name}: non-finite values"
         assert np.allclose(data[:, 0], t, atol=1e-12, rtol=0), name

@@ -59,7 +59,7 @@ from pathlib import Path
 
 import numpy as np
 import opensim as osim
-from opensim_tools import add_muscle_analysis, run_from_setup_file
+from opensim_tools import add_muscle_analysis, is_rotational, read_storage_file, run_from_setup_file
 
 REPO = Path(__file__).resolve().parents[2]
 OUT_DIR = REPO / "srs_drake" / "data" / "subject01_walk1"
@@ -94,22 +94,10 @@ OUTPUTS = (
 MA_OUTPUTS = OUTPUTS[2:]
 
 
-def is_rotational(coordinate) -> bool:
-    return coordinate.getMotionType() == 1  # Coordinate::Rotational
-
 
 # --------------------------------------------------------------------------
 # Reading the written files (plain text, as a test would).
 # --------------------------------------------------------------------------
-def read_storage_file(path: Path):
-    """(header lines before 'endheader', column labels, data, raw data lines)."""
-    lines = path.read_text().splitlines()
-    end = lines.index("endheader")
-    labels = lines[end + 1].split("\t")
-    rows = [line for line in lines[end + 2 :] if line.strip()]
-    data = np.array([[float(x) for x in row.split("\t")] for row in rows])
-    return lines[:end], labels, data, rows
-
 
 # --------------------------------------------------------------------------
 # The tools.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import opensim as osim
 
 
@@ -25,3 +26,23 @@ def run_from_setup_file(tool, work: Path) -> None:
     tool.printToXML(str(setup))
     if not osim.AnalyzeTool(str(setup), True).run():
         raise RuntimeError("AnalyzeTool failed")
+
+
+def is_rotational(coordinate) -> bool:
+    return coordinate.getMotionType() == 1  # Coordinate::Rotational
+
+
+def read_storage_file(path: Path):
+    """Read a written .sto/.mot as plain text, as a test would: (header lines before
+    'endheader', column labels, data, raw data lines)."""
+    lines = path.read_text().splitlines()
+    end = lines.index("endheader")
+    labels = lines[end + 1].split("\t")
+    rows = [line for line in lines[end + 2:] if line.strip()]
+    data = np.array([[float(x) for x in row.split("\t")] for row in rows])
+    return lines[:end], labels, data, rows
+
+
+def time_strings(rows) -> list[str]:
+    """The time column of ``read_storage_file``'s raw rows, as written."""
+    return [row.split("\t")[0].strip() for row in rows]

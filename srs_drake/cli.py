@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -230,11 +231,16 @@ def _assignments(items, what: str) -> dict[str, float]:
     for item in items or ():
         key, sep, value = item.partition("=")
         if not sep:
-            raise ValueError(f"{what} {item!r}: expected NAME=VALUE")
+            raise SrsDrakeError(f"{what} {item!r}: expected NAME=VALUE")
+        key = key.strip()
+        if key in out:
+            raise SrsDrakeError(f"{what} {item!r}: {key!r} is given twice")
         try:
-            out[key.strip()] = float(value)
+            out[key] = float(value)
         except ValueError:
-            raise ValueError(f"{what} {item!r}: {value!r} is not a number") from None
+            raise SrsDrakeError(f"{what} {item!r}: {value!r} is not a number") from None
+        if not np.isfinite(out[key]):
+            raise SrsDrakeError(f"{what} {item!r}: the value must be finite")
     return out
 
 
@@ -252,7 +258,10 @@ def _add_import_osim(sub) -> None:
                    help="bodies to keep (default all); muscles on removed bodies are dropped")
     p.add_argument("--muscles", nargs="+", metavar="MUSCLE", help="muscles to keep")
     p.add_argument("--lock", action="append", metavar="COORD=DEG",
-                   help="weld a coordinate at a value (deg, or m for translations)")
+                   help="weld a coordinate at a value (deg, or m for translations); within "
+                   "the coordinate's range unless --allow-out-of-range")
+    p.add_argument("--allow-out-of-range", action="store_true",
+                   help="accept --lock values outside the coordinates' ranges")
     p.add_argument("--mass-scale", action="append", metavar="BODY=X")
     p.add_argument("--force-scale", action="append", metavar="MUSCLE=X",
                    help="scale a muscle's max isometric force ('*' for all)")
@@ -263,31 +272,31 @@ def _add_import_osim(sub) -> None:
 
 def _run_import_osim(args) -> int:
     import math
-    import warnings
 
     from srs_drake.musculoskeletal.model_files import write_model_directory
     from srs_drake.osim.drake_model import BuildOptions, build_spec
     from srs_drake.osim.reader import read_osim
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        osim = read_osim(args.file, skip_unsupported=args.skip_unsupported)
-    for w in caught:
-        print(f"srs-drake import-osim: warning: {w.message}", file=sys.stderr)
+    name = args.name if args.name is not None else args.file.stem
+    if not name.strip() or any(c in name for c in "/\\") or not name.isprintable():
+        raise SrsDrakeError(f"--name {name!r}: a model name must be a non-empty printable name "
+                            "without '/' or '\\' (it names the Drake model and the files)")
+    osim = read_osim(args.file, skip_unsupported=args.skip_unsupported)  # warnings: main
     locks = {}
     for name, value in _assignments(args.lock, "--lock").items():
         if name not in osim.coordinates:
-            raise ValueError(f"--lock: unknown coordinate {name!r} in {args.file.name}")
+            raise SrsDrakeError(f"--lock: unknown coordinate {name!r} in {args.file.name}")
         rotational = osim.coordinates[name].motion_type == "rotational"
         locks[name] = math.radians(value) if rotational else value
     options = BuildOptions(
-        name=args.name or args.file.stem,
+        name=name,
         root=args.root,
         keep_bodies=tuple(args.keep_bodies) if args.keep_bodies else None,
         muscles=tuple(args.muscles) if args.muscles else None,
         lock=locks,
         mass_scale=_assignments(args.mass_scale, "--mass-scale"),
         force_scale=_assignments(args.force_scale, "--force-scale"),
+        allow_lock_out_of_range=args.allow_out_of_range,
     )
     spec = build_spec(osim, options)
     paths = write_model_directory(spec, osim, args.out, f"srs-drake import-osim {args.file.name}")
@@ -327,6 +336,8 @@ def _add_paths(sub) -> None:
     p.add_argument("model", help="standing2d, leg3d, or a model folder")
     p.add_argument("--pose", nargs="+", action="extend", metavar="COORD=DEG", default=[],
                    help="coordinate values in deg (m for translations); others at defaults")
+    p.add_argument("--allow-out-of-range", action="store_true",
+                   help="accept --pose values outside the coordinates' ranges")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=_run_paths)
 
@@ -338,7 +349,7 @@ def _run_paths(args) -> int:
     from srs_drake.musculoskeletal.plant import load_model
 
     model = load_model(args.model)
-    table = path_table(model, parse_pose(model, args.pose))
+    table = path_table(model, parse_pose(model, args.pose, args.allow_out_of_range))
     if args.json:
         print(json.dumps({"mtu_length": table["mtu_length"], "moment_arm": table["moment_arm"],
                           "pose_rad_or_m": table["pose"]}, indent=2))
@@ -366,8 +377,15 @@ def _names(args, paths) -> str:
     return ", ".join(shown)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the package's one-line errors (exit status 2, as argparse's own)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="srs-drake",
         description="Hill-type muscles with short-range stiffness (SRS) on Drake.",
     )
@@ -375,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback of an internal error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.commands = sub.choices
     _add_stretch(sub)
     _add_import_osim(sub)
     _add_model_info(sub)
@@ -400,14 +419,28 @@ def _run(args) -> int:
     return code
 
 
+def _warning_printer(command: str):
+    """Warnings as one line each, ``srs-drake <command>: warning: <message>``."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        print(f"srs-drake {command}: warning: {message}", file=sys.stderr)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``srs-drake``: user errors as one line (exit 2), internal errors as one line with the
     way to see the traceback (exit 1), Ctrl-C as one line (exit 130); results as a set."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # reported by the command's own parser, with its name
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     try:
-        return _run(args)
-    except ValueError as err:  # SrsDrakeError and the validation of numbers
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", UserWarning)
+            warnings.showwarning = _warning_printer(args.command)
+            return _run(args)
+    except SrsDrakeError as err:
         print(f"srs-drake {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -14,3 +14,12 @@ from __future__ import annotations
 
 class SrsDrakeError(ValueError):
     """A user's mistake or an input the package cannot work with (module doc)."""
+
+
+def shown(value) -> str:
+    """A number as the user wrote it in a message (``-0.05``, ``nan``), not numpy's repr
+    (``np.float64(-0.05)``); anything that is not a number as its repr."""
+    try:
+        return repr(float(value))
+    except (TypeError, ValueError):
+        return repr(value)

@@ -51,8 +51,12 @@ def result_set(out: Path, command: str, overwrite: bool = False):
 
     out = Path(out)
     check_output_folder(out, overwrite)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    try:  # os.access cannot tell for every file system (/proc, read-only mounts, quotas)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    except OSError as err:
+        raise SrsDrakeError(f"--out {out}: cannot write in {out.parent} "
+                            f"({err.strerror or err})") from None
     try:
         yield staging
         files = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())

@@ -32,6 +32,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.muscle.equilibrium import equilibrate, mtu_length_for_fiber_length
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.muscle.system import MuscleTendonUnits
@@ -53,6 +54,8 @@ LOGGED_PORTS = ("tendon_length", "fiber_length", "srs_fiber_stretch", "tendon_fo
                 "srs_force", "active_fiber_force", "passive_fiber_force", "pennation_angle")
 
 
+MAX_DURATION = 2.0
+"""s: the longest ramp plus hold a stretch test runs (longer ones take minutes)."""
 MAX_SPEED = 10.0  # lM0/s: the maximum contraction velocity of the built-in muscles
 
 
@@ -73,23 +76,28 @@ class StretchProtocol:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.activation <= 1.0 or not np.isfinite(self.activation):
-            raise ValueError(f"activation must be in [0, 1], got {self.activation!r}")
+            raise SrsDrakeError(f"activation must be in [0, 1], got {shown(self.activation)}")
         speeds = tuple(float(s) for s in self.speeds)
         if not speeds or any(not np.isfinite(s) or s < 0 for s in speeds):
-            raise ValueError(f"speeds must be non-negative numbers (lM0/s), got {self.speeds!r}")
+            raise SrsDrakeError(f"speeds must be non-negative numbers (lM0/s), got "
+                                f"{[float(v) for v in self.speeds]}")
         fast = [s for s in speeds if s > MAX_SPEED]
         if fast:
-            raise ValueError(f"speed {fast[0]:g} lM0/s: at most {MAX_SPEED:g} lM0/s, the "
-                             "muscles' maximum contraction velocity (faster stretches take "
-                             "minutes to integrate and leave the force-velocity curve's range)")
+            raise SrsDrakeError(f"speed {fast[0]:g} lM0/s: at most {MAX_SPEED:g} lM0/s, the "
+                                "muscles' maximum contraction velocity (faster stretches take "
+                                "minutes to integrate and leave the force-velocity curve's range)")
         object.__setattr__(self, "speeds", speeds)
         for name in ("ramp_duration", "hold", "sample_period", "integrator_accuracy",
                      "max_step"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value!r}")
+                raise SrsDrakeError(f"{name} must be positive, got {shown(value)}")
+        if self.ramp_duration + self.hold > MAX_DURATION:
+            raise SrsDrakeError(f"ramp {self.ramp_duration:g} s + hold {self.hold:g} s: at most "
+                                f"{MAX_DURATION:g} s in all (SPEC 6's protocol is 0.15 s; SRS "
+                                "acts over the first tens of ms)")
         if not (self.with_srs or self.without_srs):
-            raise ValueError("nothing to run: both with_srs and without_srs are off")
+            raise SrsDrakeError("nothing to run: both with_srs and without_srs are off")
 
     @property
     def duration(self) -> float:
@@ -146,7 +154,7 @@ class StretchTest:
 
     def __init__(self, parameters: MuscleParameters, protocol: StretchProtocol):
         if parameters.size != 1:
-            raise ValueError("StretchTest needs the parameters of exactly one muscle")
+            raise SrsDrakeError("StretchTest needs the parameters of exactly one muscle")
         self.protocol = protocol
         self.parameters = parameters
         builder = DiagramBuilder()

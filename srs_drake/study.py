@@ -12,6 +12,7 @@ computed from those numbers. Progress goes to stderr.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -20,7 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake import provenance
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.muscle.curves import CURVE_SETS, DEFAULT_CURVE_SET
+from srs_drake.muscle.table import builtin_muscles
 from srs_drake.stretch import StretchProtocol, run_stretch_protocol, summarize
 from srs_drake.stretch_output import write_stretch_outputs
 
@@ -31,6 +34,15 @@ class StudyOptions:
     activation: float = 0.1
     low_activation: float = 0.03
     muscle: str = "soleus_r"
+
+    def __post_init__(self) -> None:
+        # Checked before the first section runs, so a bad option never leaves half a study.
+        for name in ("activation", "low_activation"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 < value <= 1.0):
+                raise SrsDrakeError(f"--{name.replace('_', '-')} {shown(value)}: an activation "
+                                    "must be in (0, 1]")
+        builtin_muscles([self.muscle])
 
 
 def _progress(message: str) -> None:

@@ -317,7 +317,7 @@ def test_tradeoff_sweep_and_cli_files(tmp_path, capsys):
 
 def test_fit_cli_errors(tmp_path, capsys):
     assert main(["fit", "--trial", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
-    assert "not a folder of OpenSim trial files" in capsys.readouterr().err
+    assert "neither a built-in trial" in capsys.readouterr().err
     bad = tmp_path / "a.csv"
     bad.write_text("muscle,activation\nsoleus_r,0.1\n")
     with pytest.raises(ValueError, match="no activation for muscle 'hamstrings_r'"):

@@ -91,7 +91,7 @@ def test_builder_errors(tmp_path):
 
 def test_import_osim_cli_errors(tmp_path, capsys):
     assert main(["import-osim", str(tmp_path / "none.osim"), "--out", str(tmp_path / "o")]) == 2
-    assert "none.osim: no such file" in capsys.readouterr().err
+    assert "none.osim: no such .osim file" in capsys.readouterr().err
     path = mini_osim(tmp_path, path_wraps='<WrapCylinder name="cyl"/>')
     assert main(["import-osim", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err

@@ -57,7 +57,7 @@ def test_mini_model_contents(tmp_path):
 
 
 def test_missing_and_malformed_files(tmp_path):
-    with pytest.raises(OsimImportError, match="nope.osim: no such file"):
+    with pytest.raises(OsimImportError, match="nope.osim: no such .osim file"):
         read_osim(tmp_path / "nope.osim")
     bad = tmp_path / "bad.osim"
     bad.write_text("<OpenSimDocument><Model name='x'><BodySet></Model>")

@@ -1,6 +1,7 @@
 """Results as a set, output folders checked first, one error path (issue 10, items 1 and 5)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -94,71 +95,83 @@ def test_user_errors_derive_from_one_base():
         assert issubclass(cls, SrsDrakeError) and issubclass(cls, ValueError)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["stretch", "--speed", "100"], "speed 100 lM0/s: at most 10 lM0/s"),
-    (["fit", "--window", "5"], "window 5 s: at most 0.5 s"),
-    (["fit", "--window", "1"], "window 1 s: at most 0.5 s"),
-])
-def test_long_work_is_refused_with_the_admissible_range(tmp_path, capsys, argv, message):
-    """Inputs that used to run for minutes (or without end) are refused at once."""
-    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
-    assert message in capsys.readouterr().err
-    assert not (tmp_path / "o").exists()
+def _snapshot(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
 
 
-def test_import_options_are_validated_at_the_door(tmp_path, capsys):
-    """--lock within the coordinate's range and finite; --mass-scale and --force-scale of
-    known bodies and muscles, positive: errors naming the option, nothing written."""
-    from helpers import mini_osim
+@pytest.mark.parametrize("failing", ["manifest", "move"])
+def test_a_failure_of_the_last_write_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypatch,
+                                                                  failing):
+    """The manifest is the last file written and the move into place the last step: when
+    either fails, the earlier set stays whole and no staging folder is left."""
+    from srs_drake import results
 
-    path = mini_osim(tmp_path)
-    for option, message in (
-        (["--lock", "knee_angle=nan"], "--lock knee_angle=nan: outside the coordinate's range"),
-        (["--lock", "knee_angle=200"], "--lock knee_angle=3.49"),
-        (["--lock", "kneee=10"], "--lock: unknown coordinate 'kneee'"),
-        (["--mass-scale", "shank=-1"], "--mass-scale shank=-1.0: must be a positive number"),
-        (["--force-scale", "quadd=2"], "--force-scale quadd: unknown muscle"),
-        (["--force-scale", "quad=0"], "--force-scale quad=0.0: must be a positive number"),
-    ):
-        out = tmp_path / "model"
-        assert main(["import-osim", str(path), "--out", str(out), *option]) == 2, option
-        assert message in capsys.readouterr().err, option
-        assert not out.exists()
+    out = tmp_path / "run"
+    assert main([*PERTURB, "--out", str(out)]) == 0
+    before = _snapshot(out)
+    if failing == "manifest":
+        real_dumps = results.json.dumps
+
+        def dumps(value, **kwargs):
+            if isinstance(value, dict) and "files" in value:
+                raise OSError("disk full")
+            return real_dumps(value, **kwargs)
+
+        monkeypatch.setattr(results.json, "dumps", dumps)
+    else:
+        real_replace = results.os.replace
+
+        def replace(src, dst):
+            if ".new-" in str(src):  # the staged set moving into place
+                raise OSError("read-only file system")
+            return real_replace(src, dst)
+
+        monkeypatch.setattr(results.os, "replace", replace)
+    assert main([*PERTURB, "--direction", "forward", "--out", str(out), "--overwrite"]) == 1
+    assert "internal error: OSError" in capsys.readouterr().err
+    assert _snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
-@pytest.mark.parametrize("old, new, message", [
-    ("<optimal_fiber_length>0.09</optimal_fiber_length>",
-     "<optimal_fiber_length>-0.09</optimal_fiber_length>", "muscle 'quad': optimal_fiber_length"),
-    ("<optimal_fiber_length>0.09</optimal_fiber_length>",
-     "<optimal_fiber_length>0</optimal_fiber_length>", "muscle 'quad': optimal_fiber_length"),
-    ("<max_isometric_force>3000</max_isometric_force>",
-     "<max_isometric_force>-3000</max_isometric_force>", "muscle 'quad': max_isometric_force"),
-    ("<tendon_slack_length>0.25</tendon_slack_length>",
-     "<tendon_slack_length>-0.25</tendon_slack_length>", "muscle 'quad': tendon_slack_length"),
-    ("<pennation_angle_at_optimal>0.05</pennation_angle_at_optimal>",
-     "<pennation_angle_at_optimal>2</pennation_angle_at_optimal>",
-     "muscle 'quad': pennation_angle_at_optimal"),
-])
-def test_import_never_writes_a_model_the_package_refuses(tmp_path, capsys, old, new, message):
-    from helpers import mini_osim
+def test_an_interrupted_study_leaves_the_earlier_study_whole(tmp_path, capsys, monkeypatch):
+    """Ctrl-C after the study's first section has written its files: the earlier study's
+    folder is unchanged (no new file beside the old report) and nothing is left behind."""
+    from srs_drake import study
 
-    path = mini_osim(tmp_path)
-    text = path.read_text()
-    assert old in text
-    path.write_text(text.replace(old, new))
-    out = tmp_path / "model"
-    assert main(["import-osim", str(path), "--out", str(out)]) == 2
-    assert message in capsys.readouterr().err
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "report.md").write_text("# the earlier study\n")
+    (out / MANIFEST).write_text(json.dumps({"files": ["report.md"]}) + "\n")
+    before = _snapshot(out)
+
+    def interrupted_after_writing(opts):
+        (Path(opts.out) / "stretch_a0.1.csv").write_text("time,force\n0,1\n")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study, "_stretch_section", interrupted_after_writing)
+    assert main(["study", "--out", str(out), "--overwrite"]) == 130
+    assert "interrupted; nothing was written" in capsys.readouterr().err
+    assert _snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_a_solver_that_does_not_converge_is_one_clean_error(tmp_path, capsys, monkeypatch):
+    """A real SNOPT failure (its optimality tolerance tightened to 1e-15 and 3 major
+    iterations allowed: exit 32, iteration limit) is a FitError: one line, exit 2, and no
+    results (it used to end in a traceback)."""
+    import functools
+
+    from srs_drake.fit import problem, run
+
+    monkeypatch.setattr(run, "FitOptions",
+                        functools.partial(problem.FitOptions, major_iterations_limit=3))
+    monkeypatch.setattr(problem, "SNOPT_SETTINGS", tuple(
+        s for s in problem.SNOPT_SETTINGS if s[0] != "Major optimality tolerance")
+        + (("Major optimality tolerance", 1e-15),))
+    out = tmp_path / "fit"
+    assert main(["fit", "--weight", "1", "--out", str(out)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines()
+           if not line.startswith("[srs-drake fit]")]
+    assert len(err) == 1 and err[0].startswith("srs-drake fit: error: SNOPT did not converge")
+    assert "SNOPT exit code 32" in err[0]
     assert not out.exists()
-
-
-def test_import_refuses_two_muscles_with_one_name(tmp_path, capsys):
-    from helpers import mini_osim
-
-    path = mini_osim(tmp_path)
-    text = path.read_text()
-    start = text.index("<Thelen2003Muscle")
-    end = text.index("</Thelen2003Muscle>") + len("</Thelen2003Muscle>")
-    path.write_text(text[:end] + text[start:end] + text[end:])
-    assert main(["import-osim", str(path), "--out", str(tmp_path / "m")]) == 2
-    assert "duplicate muscle names ['quad']" in capsys.readouterr().err

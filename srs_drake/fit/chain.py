@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.fit.problem import FitOptions
 from srs_drake.fit.trial import Trial
 from srs_drake.perturbation.simulate import JOINTS, PerturbationOptions, simulate_perturbation
@@ -35,7 +36,7 @@ def angle_rmse_deg(trial: Trial, result, windows=WINDOWS) -> dict[str, dict[str,
     t_trial = trial.time - trial.time[0]
     for short, coordinate in JOINTS.items():
         if coordinate not in trial.kinematics:
-            raise ValueError(f"trial {trial.label} has no kinematics of {coordinate!r}")
+            raise SrsDrakeError(f"trial {trial.label} has no kinematics of {coordinate!r}")
         measured = np.asarray(trial.kinematics[coordinate], dtype=float)
         simulated = np.interp(t_trial, result.time, result.angles[short])
         out[short] = {}

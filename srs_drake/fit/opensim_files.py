@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake.errors import SrsDrakeError
+from srs_drake.text_files import read_text
 
 
 class TrialFileError(SrsDrakeError):
@@ -50,9 +51,7 @@ class OpenSimTable:
 def read_table(path: str | Path, require_in_degrees: bool = True) -> OpenSimTable:
     """Parse a ``.mot``/``.sto`` file (module doc)."""
     path = Path(path)
-    if not path.exists():
-        raise TrialFileError(f"{path}: no such file")
-    lines = path.read_text().splitlines()
+    lines = read_text(path, "OpenSim table file", TrialFileError).splitlines()
     try:
         end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
     except StopIteration:
@@ -66,6 +65,9 @@ def read_table(path: str | Path, require_in_degrees: bool = True) -> OpenSimTabl
     if require_in_degrees and "indegrees" not in header:
         raise TrialFileError(f"{path}: the header has no 'inDegrees' line, so the angle units "
                              "are unknown")
+    if "indegrees" in header and header["indegrees"].lower() not in ("yes", "no", "true",
+                                                                     "false"):
+        raise TrialFileError(f"{path}: inDegrees={header['indegrees']!r}; expected yes or no")
     if end + 1 >= len(lines):
         raise TrialFileError(f"{path}: no column labels after 'endheader'")
     labels = lines[end + 1].split("\t") if "\t" in lines[end + 1] else lines[end + 1].split()
@@ -73,6 +75,11 @@ def read_table(path: str | Path, require_in_degrees: bool = True) -> OpenSimTabl
     if not labels or labels[0].lower() != "time":
         raise TrialFileError(f"{path}: the first column must be 'time', got "
                              f"{labels[0] if labels else 'nothing'!r}")
+    seen = set()
+    for label in labels:
+        if label in seen:
+            raise TrialFileError(f"{path}: column {label!r} appears twice")
+        seen.add(label)
     rows = []
     for number, line in enumerate(lines[end + 2:], start=end + 3):
         if not line.strip():

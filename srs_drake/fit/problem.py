@@ -56,7 +56,7 @@ from pydrake.planning import DirectCollocation
 from pydrake.systems.primitives import LinearSystem
 
 from srs_drake import snopt
-from srs_drake.errors import SrsDrakeError
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.fit.condensed import MarchError, ReducedResult, solve_reduced
 from srs_drake.fit.trial import Trial
 from srs_drake.muscle import mechanics
@@ -107,16 +107,19 @@ class FitOptions:
                      "mtu_length_tolerance"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value!r}")
+                raise SrsDrakeError(f"{name} must be positive, got {shown(value)}")
         if self.onset not in ONSETS:
-            raise ValueError(f"unknown onset {self.onset!r}; use {' or '.join(ONSETS)}")
+            raise SrsDrakeError(f"unknown onset {self.onset!r}; use {' or '.join(ONSETS)}")
         if self.window > MAX_WINDOW:
-            raise ValueError(f"window {self.window:g} s: at most {MAX_WINDOW:g} s (SPEC 5 fits "
-                             "the first 50 or 100 ms; longer windows run for minutes)")
+            raise SrsDrakeError(f"window {self.window:g} s: at most {MAX_WINDOW:g} s (SPEC 5 fits "
+                                "the first 50 or 100 ms; longer windows run for minutes)")
         if self.max_activation > 1.0:
-            raise ValueError(f"max_activation must be at most 1, got {self.max_activation!r}")
+            raise SrsDrakeError(f"max_activation must be at most 1, got "
+                                f"{shown(self.max_activation)}")
+        if self.start is not None and not math.isfinite(self.start):
+            raise SrsDrakeError(f"start must be a finite time (s), got {shown(self.start)}")
         if self.knot_interval > self.window:
-            raise ValueError("knot_interval is longer than the window")
+            raise SrsDrakeError("knot_interval is longer than the window")
 
 
 @dataclasses.dataclass
@@ -186,9 +189,14 @@ class ActivationProblem:
 
     def __init__(self, trial: Trial, parameters: MuscleParameters, options: FitOptions):
         if tuple(parameters.names) != tuple(trial.muscles):
-            raise ValueError(f"muscle parameters {list(parameters.names)} do not match the "
-                             f"trial's muscles {list(trial.muscles)}")
+            raise SrsDrakeError(f"muscle parameters {list(parameters.names)} do not match the "
+                                f"trial's muscles {list(trial.muscles)}")
         self.trial, self.options = trial, options
+        low = int(np.argmax(parameters.min_activation))
+        if options.max_activation <= parameters.min_activation[low]:
+            raise SrsDrakeError(f"max_activation {options.max_activation:g} is below the minimum "
+                                f"activation {parameters.min_activation[low]:g} of muscle "
+                                f"{parameters.names[low]!r}: no activation fits between them")
         self.p = p = parameters.variant(
             srs=options.srs, tendon_stiffness_scale=options.tendon_stiffness_scale,
             srs_smoothing_width=options.srs_smoothing_width, curve_set=options.curve_set)
@@ -200,7 +208,7 @@ class ActivationProblem:
         # fits it (OpenSim's times are rounded to the file's digits).
         tolerance = 0.01 * float(np.median(np.diff(trial.time)))
         if times[0] < trial.time[0] - tolerance or times[-1] > trial.time[-1] + tolerance:
-            raise ValueError(
+            raise SrsDrakeError(
                 f"trial {trial.label} covers {float(trial.time[0])!r} to "
                 f"{float(trial.time[-1])!r} s; the window {options.window:g} s from {t0!r} s "
                 f"needs {float(times[0])!r} to {float(times[-1])!r} s")

@@ -11,12 +11,14 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from srs_drake import provenance
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.fit.consistency import simulate_muscles
 from srs_drake.fit.problem import ActivationProblem, FitOptions, FitSolution
 from srs_drake.fit.synthetic import TRIAL_NAMES, synthetic_trial
 from srs_drake.fit.tradeoff import TradeOff, sweep
 from srs_drake.fit.trial import Trial, load_opensim_trial
 from srs_drake.musculoskeletal.model_files import ModelDescription, load_model_description
+from srs_drake.text_files import read_text
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,8 +91,8 @@ def opensim_trial_activations() -> dict[str, float]:
 def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
     if request.trial in OPENSIM_TRIALS:
         if description.name != "standing2d":
-            raise ValueError(f"the OpenSim-made trials are of the standing2d model, not "
-                             f"{description.name!r}")
+            raise SrsDrakeError(f"the OpenSim-made trials are of the standing2d model, not "
+                                f"{description.name!r}")
         coords = fit_coordinates(description)
         trial = load_opensim_trial(opensim_trial_folder(request.trial),
                                    description.muscle_names, coords)
@@ -102,8 +104,8 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
     if request.trial in WALKING_TRIALS:
         folder, model = WALKING_TRIALS[request.trial]
         if description.name != model:
-            raise ValueError(f"trial {request.trial} is of the scaled subject; fit it with "
-                             f"--model {model}, not {description.name!r}")
+            raise SrsDrakeError(f"trial {request.trial} is of the scaled subject; fit it with "
+                                f"--model {model}, not {description.name!r}")
         request = dataclasses.replace(request, trial=str(data_folder(folder)))
         trial = _load_folder(request, description)
         trial.name = "subject01 walking (Gait2392 example, OpenSim 4.6)"
@@ -111,9 +113,13 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
         return trial
     if request.trial in TRIAL_NAMES:
         if description.name not in ("standing2d", "leg3d"):
-            raise ValueError(f"synthetic trials exist for the built-in models, not "
-                             f"{description.name!r}; give a folder of OpenSim files")
+            raise SrsDrakeError(f"synthetic trials exist for the built-in models, not "
+                                f"{description.name!r}; give a folder of OpenSim files")
         return _synthetic(request.trial, description.name, max(0.1, request.window))
+    if not Path(request.trial).exists() and not request.files:
+        builtin = ", ".join([*TRIAL_NAMES, *OPENSIM_TRIALS, *WALKING_TRIALS])
+        raise SrsDrakeError(f"--trial {request.trial}: neither a built-in trial ({builtin}) "
+                            "nor a folder of OpenSim trial files")
     return _load_folder(request, description)
 
 
@@ -147,12 +153,22 @@ def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict
 
 def run_fit(request: FitRequest, progress=None) -> FitOutcome:
     # The options first: a bad one is refused before any trial is loaded or simulated.
+    if not (math.isfinite(request.length_tolerance_mm) and request.length_tolerance_mm > 0):
+        raise SrsDrakeError(f"length_tolerance_mm (--length-tolerance-mm) must be positive, "
+                            f"got {shown(request.length_tolerance_mm)}")
+    if request.weight is not None and not (math.isfinite(request.weight)
+                                           and request.weight >= 0):
+        raise SrsDrakeError(f"weight must be a non-negative number, got "
+                            f"{shown(request.weight)}")
     options = FitOptions(window=request.window, srs=request.srs,
                          tendon_stiffness_scale=request.tendon_stiffness_scale,
                          start=request.start, max_activation=request.max_activation,
                          onset=request.onset,
                          mtu_length_tolerance=request.length_tolerance_mm * 1e-3)
     description = load_model_description(request.model)
+    from srs_drake.musculoskeletal.plant import load_model
+
+    load_model(request.model)  # a model folder Drake cannot parse is refused before any work
     trial = load_trial(request, description)
     problem = ActivationProblem(trial, description.muscle_parameters, options)
     if trial.kinematics and not trial.synthetic:
@@ -164,8 +180,6 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
         tradeoff = sweep(problem, progress=progress)
         solution = tradeoff.chosen
     else:
-        if not (math.isfinite(request.weight) and request.weight >= 0):
-            raise ValueError(f"weight must be a non-negative number, got {request.weight!r}")
         tradeoff = None
         solution = problem.solve(request.weight)
     consistency = consistency_check(problem, solution) if request.check_consistency else None
@@ -342,29 +356,36 @@ def write_fit_outputs(outcome: FitOutcome, out_dir: Path) -> dict[str, Path]:
 
 
 def read_activations(path: str | Path, muscles) -> np.ndarray:
-    """Activations from an ``activations.csv`` (muscle,activation), in ``muscles`` order."""
+    """Activations from an ``activations.csv`` (header ``muscle,activation``, one row per
+    muscle, as ``srs-drake fit`` writes it), in ``muscles`` order. Every muscle exactly
+    once, no other names, each value in [0, 1]; errors name the file, line and muscle."""
     path = Path(path)
-    if not path.exists():
-        raise ValueError(f"{path}: no such activations file")
-    lines = [line.strip() for line in path.read_text().splitlines() if line.strip()]
-    if not lines or lines[0].replace(" ", "") != "muscle,activation":
-        raise ValueError(f"{path}: expected the header 'muscle,activation'")
-    values = {}
-    for number, line in enumerate(lines[1:], start=2):
-        name, _, value = line.partition(",")
+    text = read_text(path, "activations file")
+    lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1)
+             if line.strip()]
+    if not lines or lines[0][1].replace(" ", "").lower() != "muscle,activation":
+        raise SrsDrakeError(f"{path}: expected the header 'muscle,activation'")
+    values: dict[str, float] = {}
+    for number, line in lines[1:]:
+        fields = [f.strip() for f in line.split(",")]
+        if len(fields) != 2:
+            raise SrsDrakeError(f"{path}: line {number}: expected 'muscle,activation', got "
+                                f"{len(fields)} fields")
+        name, value = fields
+        if name in values:
+            raise SrsDrakeError(f"{path}: line {number}: muscle {name!r} is listed twice")
         try:
-            values[name.strip()] = float(value)
+            values[name] = float(value)
         except ValueError:
-            raise ValueError(f"{path}: line {number}: {value!r} is not a number") from None
-    missing = [m for m in muscles if m not in values]
-    if missing:
-        raise ValueError(f"{path}: no activation for muscle {missing[0]!r}")
+            raise SrsDrakeError(f"{path}: line {number}: {value!r} is not a number") from None
+        if not (math.isfinite(values[name]) and 0.0 <= values[name] <= 1.0):
+            raise SrsDrakeError(f"{path}: line {number}: activation of {name!r} must be in "
+                                f"[0, 1], got {value}")
     unknown = [m for m in values if m not in muscles]
     if unknown:
-        raise ValueError(f"{path}: unknown muscle {unknown[0]!r}")
-    act = np.array([values[m] for m in muscles])
-    bad = ~np.isfinite(act) | (act < 0) | (act > 1)
-    if bad.any():
-        m = muscles[int(np.flatnonzero(bad)[0])]
-        raise ValueError(f"{path}: activation of {m!r} must be in [0, 1]")
-    return act
+        raise SrsDrakeError(f"{path}: unknown muscle {unknown[0]!r}; the model's muscles: "
+                            f"{', '.join(muscles)}")
+    missing = [m for m in muscles if m not in values]
+    if missing:
+        raise SrsDrakeError(f"{path}: no activation for muscle {missing[0]!r}")
+    return np.array([values[m] for m in muscles])

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.fit.trial import Trial
 from srs_drake.musculoskeletal.paths import MusclePaths
 from srs_drake.musculoskeletal.plant import load_model
@@ -49,9 +50,9 @@ def synthetic_trial(name: str = "synthetic-backward", model: str = "standing2d",
                     srs_smoothing_width: float = SRS_SMOOTHING_WIDTH) -> Trial:
     """A synthetic trial (module doc); ``name`` is one of ``TRIAL_NAMES``."""
     if name not in TRIAL_NAMES:
-        raise ValueError(f"unknown synthetic trial {name!r}; known: {', '.join(TRIAL_NAMES)}")
+        raise SrsDrakeError(f"unknown synthetic trial {name!r}; known: {', '.join(TRIAL_NAMES)}")
     if model not in ("standing2d", "leg3d"):
-        raise ValueError(f"synthetic trials exist for standing2d and leg3d, not {model!r}")
+        raise SrsDrakeError(f"synthetic trials exist for standing2d and leg3d, not {model!r}")
     direction = name.split("-", 1)[1]
     sim = simulate_perturbation(PerturbationOptions(
         direction=direction, srs=True, duration=duration, srs_smoothing_width=srs_smoothing_width,

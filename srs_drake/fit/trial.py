@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.fit.opensim_files import OpenSimTable, TrialFileError, read_table
 
 
@@ -46,13 +47,13 @@ class Trial:
                                  ("moment_arms", self.moment_arms, (T, N, K))):
             arr = np.asarray(arr, dtype=float)
             if arr.shape != shape:
-                raise ValueError(f"trial {self.name}: {name} has shape {arr.shape}, expected "
-                                 f"{shape}")
+                raise SrsDrakeError(f"trial {self.name}: {name} has shape {arr.shape}, expected "
+                                    f"{shape}")
             if not np.all(np.isfinite(arr)):
-                raise ValueError(f"trial {self.name}: {name} has non-finite values")
+                raise SrsDrakeError(f"trial {self.name}: {name} has non-finite values")
             setattr(self, name, arr)
         if T < 2 or np.any(np.diff(self.time) <= 0):
-            raise ValueError(f"trial {self.name}: time must increase strictly (>= 2 samples)")
+            raise SrsDrakeError(f"trial {self.name}: time must increase strictly (>= 2 samples)")
 
     @property
     def label(self) -> str:
@@ -72,12 +73,12 @@ class Trial:
         coordinates = tuple(coordinates) if coordinates is not None else self.coordinates
         for m in muscles:
             if m not in self.muscles:
-                raise ValueError(f"trial {self.name} has no muscle {m!r}; it has "
-                                 f"{', '.join(self.muscles)}")
+                raise SrsDrakeError(f"trial {self.name} has no muscle {m!r}; it has "
+                                    f"{', '.join(self.muscles)}")
         for c in coordinates:
             if c not in self.coordinates:
-                raise ValueError(f"trial {self.name} has no coordinate {c!r}; it has "
-                                 f"{', '.join(self.coordinates)}")
+                raise SrsDrakeError(f"trial {self.name} has no coordinate {c!r}; it has "
+                                    f"{', '.join(self.coordinates)}")
         mi = [self.muscles.index(m) for m in muscles]
         ci = [self.coordinates.index(c) for c in coordinates]
         return dataclasses.replace(
@@ -90,8 +91,8 @@ class Trial:
         derivative); MTU velocities come from the same splines (``mtu_velocity``)."""
         times = np.asarray(times, dtype=float)
         if times[0] < self.time[0] - 1e-12 or times[-1] > self.time[-1] + 1e-12:
-            raise ValueError(f"trial {self.name} covers {self.time[0]:g}..{self.time[-1]:g} s, "
-                             f"not {times[0]:g}..{times[-1]:g} s")
+            raise SrsDrakeError(f"trial {self.name} covers {self.time[0]:g}..{self.time[-1]:g} s, "
+                                f"not {times[0]:g}..{times[-1]:g} s")
 
         def interp(values):
             flat = values.reshape(values.shape[0], -1)
@@ -256,6 +257,39 @@ def _paths_at_poses(model, kinematics: dict, times: np.ndarray, muscles, coordin
     return lengths, arms, missing
 
 
+MAX_MTU_LENGTH = 1.5
+"""m: no human muscle-tendon unit is longer (the longest, sartorius, is about 0.6 m); a
+recorded length beyond this looks like millimetres."""
+MAX_MOMENT_ARM = 0.2
+"""m: no human muscle's moment arm about a joint comes near this (the largest, about the
+hip and knee, are under 0.1 m); larger recorded moment arms look like millimetres. For
+translational coordinates the moment arm is dimensionless and bounded by 1."""
+
+
+def check_plausible_paths(mtu: np.ndarray, moment_arms: np.ndarray, time: np.ndarray,
+                          muscles: Sequence[str], coordinates: Sequence[str],
+                          rotational: dict[str, bool], length_file, moment_arm_files) -> None:
+    """Refuse recorded MTU lengths outside ``(0, MAX_MTU_LENGTH]`` and moment arms beyond
+    ``MAX_MOMENT_ARM`` (1 for translations), naming the file, muscle, coordinate and time."""
+    bad = (mtu <= 0) | (mtu > MAX_MTU_LENGTH)
+    if bad.any():
+        k, i = np.argwhere(bad)[0]
+        raise TrialFileError(f"{length_file}: muscle {muscles[i]!r} has MTU length "
+                             f"{mtu[k, i]:.6g} m at time {time[k]:g} s, outside (0, "
+                             f"{MAX_MTU_LENGTH:g}] m: Muscle Analysis lengths are in metres "
+                             "(is this file in millimetres?)")
+    for j, c in enumerate(coordinates):
+        limit = MAX_MOMENT_ARM if rotational.get(c, True) else 1.0
+        over = np.abs(moment_arms[:, :, j]) > limit
+        if over.any():
+            k, i = np.argwhere(over)[0]
+            raise TrialFileError(f"{moment_arm_files[c]}: muscle {muscles[i]!r} has moment arm "
+                                 f"{moment_arms[k, i, j]:.6g} about {c} at time {time[k]:g} s, "
+                                 f"beyond {limit:g} {'m' if limit != 1.0 else '(m/m)'}: "
+                                 "Muscle Analysis moment arms are in metres (is this file in "
+                                 "millimetres?)")
+
+
 def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: Sequence[str],
                        rotational: dict[str, bool] | None = None,
                        files: dict | None = None, model=None) -> Trial:
@@ -291,6 +325,10 @@ def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: 
         data = _on_grid(table, grid, tolerance, id_table)
         return np.column_stack([data[:, table.labels.index(label)] for label in labels])
 
+    for c in coordinates:
+        if not (id_table.has(f"{c}_moment") or id_table.has(f"{c}_force")):
+            raise TrialFileError(f"{paths['id']}: missing column '{c}_moment' (or '{c}_force' "
+                                 f"for a translation); columns: {', '.join(id_table.labels)}")
     torque_labels = [f"{c}_moment" if id_table.has(f"{c}_moment") else f"{c}_force"
                      for c in coordinates]
     torques = columns(id_table, torque_labels)
@@ -314,6 +352,8 @@ def load_opensim_trial(folder: str | Path, muscles: Sequence[str], coordinates: 
     else:
         mtu = columns(lengths, muscles)
         moment_arms = np.stack([columns(arms[c], muscles) for c in coordinates], axis=2)
+        check_plausible_paths(mtu, moment_arms, grid, muscles, coordinates, rotational,
+                              paths["lengths"], paths["moment_arms"])
     records = [{"role": role, "file": str(path), "sha256": _sha256(Path(path))}
                for role, path in (("inverse dynamics", paths["id"]),
                                   ("muscle analysis lengths", paths["lengths"] or None),

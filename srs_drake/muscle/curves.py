@@ -55,6 +55,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle._ops import asinh
 
 DEFAULT_TENDON_STIFFNESS = 35.0  # kT of De Groote et al. (2016)
@@ -131,8 +132,8 @@ def get_curve_set(name: str | CurveSet) -> CurveSet:
     try:
         return CURVE_SETS[name]
     except (KeyError, TypeError):
-        raise ValueError(f"unknown curve set {name!r}; known: "
-                         f"{', '.join(CURVE_SET_NAMES)}") from None
+        raise SrsDrakeError(f"unknown curve set {name!r}; known: "
+                            f"{', '.join(CURVE_SET_NAMES)}") from None
 
 
 _DEFAULT = CURVE_SETS[DEFAULT_CURVE_SET]

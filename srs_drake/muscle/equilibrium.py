@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle import mechanics
 from srs_drake.muscle._ops import float_values
 from srs_drake.muscle.validation import as_muscle_vector, check_activation, check_mtu_length
@@ -76,8 +77,8 @@ def mtu_length_for_fiber_length(fiber_length, activation, parameters) -> np.ndar
     h = mechanics.fiber_thickness(parameters)
     if np.any(lM <= h):
         i = int(np.flatnonzero(lM <= h)[0])
-        raise ValueError(f"muscle {names[i]!r}: fiber_length {lM[i]:.6g} m is not longer than "
-                         f"the fiber thickness {h[i]:.6g} m")
+        raise SrsDrakeError(f"muscle {names[i]!r}: fiber_length {lM[i]:.6g} m is not longer than "
+                            f"the fiber thickness {h[i]:.6g} m")
     cos_a = np.sqrt(1.0 - (h / lM) ** 2)
     el = mechanics.fiber_elements(lM, parameters, reference="captured", onset=a)
     F = (mechanics.contractile_activation(a, parameters) * el.active_force_length

@@ -56,6 +56,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle import curves
 from srs_drake.muscle._ops import clip, is_float, maximum
 from srs_drake.muscle.srs import srs_stretch, srs_stretch_and_derivative
@@ -161,7 +162,7 @@ def fiber_elements(fiber_length, p, reference=None, onset=None,
     onset = p.onset_activation if onset is None else onset
     captured = isinstance(reference, str)
     if captured and reference != "captured":
-        raise ValueError(f"reference must be a length or 'captured', got {reference!r}")
+        raise SrsDrakeError(f"reference must be a length or 'captured', got {reference!r}")
     if captured:
         stretch = 0.0 * x
     else:
@@ -402,9 +403,9 @@ def static_equilibrium(mtu_length, activation, p, *, names=None,
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
             name = names[i] if names is not None else f"#{i}"
-            raise ValueError(f"muscle {name!r}: no static equilibrium with 0 <= F~T <= 5 "
-                             f"at mtu_length {float(np.broadcast_to(lMT, shape)[i]):.6g} m "
-                             f"({why})")
+            raise SrsDrakeError(f"muscle {name!r}: no static equilibrium with 0 <= F~T <= 5 "
+                                f"at mtu_length {float(np.broadcast_to(lMT, shape)[i]):.6g} m "
+                                f"({why})")
     # Start where the residual's linear interpolation across the bracket is zero.
     F = np.clip(r_lo / np.maximum(r_lo - r_hi, 1e-300) * hi, lo, hi)
     for _ in range(60):
@@ -422,7 +423,7 @@ def static_equilibrium(mtu_length, activation, p, *, names=None,
             return F
     worst = int(np.argmax(hi - lo))
     name = names[worst] if names is not None else f"#{worst}"
-    raise ValueError(f"muscle {name!r}: static equilibrium did not converge")
+    raise SrsDrakeError(f"muscle {name!r}: static equilibrium did not converge")
 
 
 def static_equilibrium_slope(normalized_tendon_force, mtu_length, activation, p,

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.muscle.curves import DEFAULT_CURVE_SET, DEFAULT_TENDON_STIFFNESS, get_curve_set
 from srs_drake.muscle.srs import SRS_DELTA, SRS_GAMMA
 
@@ -83,16 +84,16 @@ class MuscleParameters:
         object.__setattr__(self, "names", names)
         n = len(names)
         if n == 0:
-            raise ValueError("MuscleParameters: at least one muscle is needed")
+            raise SrsDrakeError("MuscleParameters: at least one muscle is needed")
         if len(set(names)) != n:
             dupes = sorted({x for x in names if names.count(x) > 1})
-            raise ValueError(f"MuscleParameters: duplicate muscle names {dupes}")
+            raise SrsDrakeError(f"MuscleParameters: duplicate muscle names {dupes}")
         for name in FIELD_NAMES:
             value = np.array(getattr(self, name), dtype=float)
             if value.ndim == 0:
                 value = np.full(n, float(value))
             if value.shape != (n,):
-                raise ValueError(
+                raise SrsDrakeError(
                     f"MuscleParameters: {name} has shape {value.shape}, expected ({n},) "
                     f"for muscles {list(names)}"
                 )
@@ -109,7 +110,7 @@ class MuscleParameters:
         """
         unknown = set(arrays) - set(FIELD_NAMES) - {"srs_smoothing_width", "curve_set"}
         if unknown:
-            raise ValueError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
+            raise SrsDrakeError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
         new = object.__new__(MuscleParameters)
         new.__dict__.update(self.__dict__)
         new.__dict__.update(arrays)
@@ -179,7 +180,7 @@ class MuscleParameters:
         """A copy with some fields changed (scalars broadcast to all muscles)."""
         unknown = set(changes) - set(FIELD_NAMES) - {"srs_smoothing_width", "curve_set"}
         if unknown:
-            raise ValueError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
+            raise SrsDrakeError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
 
     def index(self, muscle: str) -> int:
@@ -187,7 +188,7 @@ class MuscleParameters:
         try:
             return self.names.index(muscle)
         except ValueError:
-            raise ValueError(
+            raise SrsDrakeError(
                 f"unknown muscle {muscle!r}; known muscles: {', '.join(self.names)}"
             ) from None
 
@@ -211,11 +212,11 @@ class MuscleParameters:
         return out
 
 
-def _bad(names: Sequence[str], mask: np.ndarray, field: str, rule: str, values) -> ValueError:
+def _bad(names: Sequence[str], mask: np.ndarray, field: str, rule: str, values) -> SrsDrakeError:
     i = int(np.flatnonzero(mask)[0])
     others = int(mask.sum()) - 1
     more = f" (and {others} more muscle(s))" if others else ""
-    return ValueError(f"muscle {names[i]!r}: {field} {rule}, got {values[i]!r}{more}")
+    return SrsDrakeError(f"muscle {names[i]!r}: {field} {rule}, got {shown(values[i])}{more}")
 
 
 def validate_parameters(p: MuscleParameters) -> None:
@@ -244,4 +245,4 @@ def validate_parameters(p: MuscleParameters) -> None:
             raise _bad(p.names, ~good, field, rule, values)
     w = p.srs_smoothing_width
     if not (math.isfinite(w) and w >= 0):
-        raise ValueError(f"srs_smoothing_width must be finite and >= 0, got {w!r}")
+        raise SrsDrakeError(f"srs_smoothing_width must be finite and >= 0, got {shown(w)}")

@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.muscle._ops import clip, is_float
 
 GETZ_FORCE_PER_NM = 0.208
@@ -58,7 +59,8 @@ def srs_constants(
         ("optimal_sarcomere_length_um", optimal_sarcomere_length_um),
     ):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"srs_constants: {name} must be positive and finite, got {value!r}")
+            raise SrsDrakeError(f"srs_constants: {name} must be positive and finite, got "
+                                f"{shown(value)}")
     half_sarcomere_nm = 1000.0 * optimal_sarcomere_length_um / 2.0
     return SrsConstants(
         gamma=force_per_nm * half_sarcomere_nm,

@@ -45,6 +45,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle import mechanics
 from srs_drake.muscle._ops import float_values as _float_values
 from srs_drake.muscle.curves import CURVE_SET_NAMES
@@ -192,7 +193,7 @@ def MuscleTendonUnits_(T):
             """
             base = parameters if parameters is not None else self.get_parameters(context)
             if tuple(base.names) != self._defaults.names:
-                raise ValueError(
+                raise SrsDrakeError(
                     f"muscle names {list(base.names)} do not match the system's "
                     f"{list(self._defaults.names)}"
                 )

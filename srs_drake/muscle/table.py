@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from functools import cache
 from importlib import resources
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle.parameters import MuscleParameters
 
 DEFAULT_TABLE = "gait10dof18musc"
@@ -24,7 +25,7 @@ _FIELDS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
 @cache
 def _table(model: str) -> dict:
     if model not in TABLES:
-        raise ValueError(f"unknown muscle table {model!r}; built-in tables: {', '.join(TABLES)}")
+        raise SrsDrakeError(f"unknown muscle table {model!r}; built-in tables: {', '.join(TABLES)}")
     text = resources.files("srs_drake.data").joinpath(f"{model}_right_leg.json").read_text()
     return json.loads(text)
 
@@ -48,7 +49,7 @@ def builtin_muscles(names: Sequence[str] | str | None = None, *, model: str = DE
         names = [names]
     missing = [n for n in names if n not in rows]
     if missing:
-        raise ValueError(
+        raise SrsDrakeError(
             f"unknown muscle {missing[0]!r}; built-in muscles ({model}) are: {', '.join(rows)}"
         )
     columns = {f: [rows[n][f] for n in names] for f in _FIELDS}

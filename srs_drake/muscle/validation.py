@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from srs_drake.errors import SrsDrakeError
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.muscle.mechanics import FIBER_PROJECTION_FLOOR
 
 
@@ -17,7 +17,7 @@ def as_muscle_vector(value, names: Sequence[str], quantity: str) -> np.ndarray:
     if arr.ndim == 0:
         arr = np.full(len(names), float(arr))
     if arr.shape != (len(names),):
-        raise ValueError(
+        raise SrsDrakeError(
             f"{quantity}: expected a vector of {len(names)} values (one per muscle: "
             f"{', '.join(names)}), got shape {arr.shape}"
         )
@@ -26,7 +26,7 @@ def as_muscle_vector(value, names: Sequence[str], quantity: str) -> np.ndarray:
 
 def _fail(names: Sequence[str], mask: np.ndarray, quantity: str, rule: str, values) -> None:
     i = int(np.flatnonzero(mask)[0])
-    raise ValueError(f"muscle {names[i]!r}: {quantity} {rule}, got {values[i]!r}")
+    raise SrsDrakeError(f"muscle {names[i]!r}: {quantity} {rule}, got {shown(values[i])}")
 
 
 def check_finite(values: np.ndarray, names: Sequence[str], quantity: str) -> None:
@@ -49,7 +49,7 @@ def check_mtu_length(mtu_length: np.ndarray, names: Sequence[str], p) -> None:
     bad = mtu_length <= shortest
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(
+        raise SrsDrakeError(
             f"muscle {names[i]!r}: mtu_length {mtu_length[i]:.6g} m is too short for the "
             f"tendon (tendon_slack_length {p.tendon_slack_length[i]:.6g} m)"
         )

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.musculoskeletal.paths import MusclePaths
 from srs_drake.musculoskeletal.plant import MusculoskeletalModel
 from srs_drake.musculoskeletal.posture import NON_BODY_LINKS, gravity_torques
@@ -93,24 +94,39 @@ def format_model_info(info: dict) -> str:
     return "\n".join(lines)
 
 
-def parse_pose(model: MusculoskeletalModel, items) -> dict[str, float]:
-    """``COORD=VALUE`` items: degrees for rotational coordinates, metres for translations."""
+def parse_pose(model: MusculoskeletalModel, items,
+               allow_out_of_range: bool = False) -> dict[str, float]:
+    """``COORD=VALUE`` items: degrees for rotational coordinates, metres for translations.
+
+    A value outside the coordinate's range in the model (OpenSim's ``range``) is refused
+    unless ``allow_out_of_range``; a coordinate named twice is refused.
+    """
     pose = {}
     for item in items or ():
         name, sep, value = item.partition("=")
         if not sep:
-            raise ValueError(f"--pose {item!r}: expected COORD=VALUE")
+            raise SrsDrakeError(f"--pose {item!r}: expected COORD=VALUE")
         info = model.description.coordinate(name.strip())
         if info.locked:
-            raise ValueError(f"--pose {item!r}: coordinate {info.name!r} is locked in model "
-                             f"{model.name}")
+            raise SrsDrakeError(f"--pose {item!r}: coordinate {info.name!r} is locked in model "
+                                f"{model.name}")
+        if info.name in pose:
+            raise SrsDrakeError(f"--pose {item!r}: coordinate {info.name!r} is given twice")
         try:
             v = float(value)
         except ValueError:
-            raise ValueError(f"--pose {item!r}: {value!r} is not a number") from None
+            raise SrsDrakeError(f"--pose {item!r}: {value!r} is not a number") from None
         if not math.isfinite(v):
-            raise ValueError(f"--pose {item!r}: value must be finite")
-        pose[info.name] = math.radians(v) if info.motion_type == "rotational" else v
+            raise SrsDrakeError(f"--pose {item!r}: value must be finite")
+        rotational = info.motion_type == "rotational"
+        v_si = math.radians(v) if rotational else v
+        lo, hi = info.range
+        if not (lo <= v_si <= hi or allow_out_of_range):
+            shown = (f"[{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg" if rotational
+                     else f"[{lo:.4g}, {hi:.4g}] m")
+            raise SrsDrakeError(f"--pose {item!r}: outside the coordinate's range {shown} in "
+                                f"model {model.name}; pass --allow-out-of-range to evaluate it")
+        pose[info.name] = v_si
     return pose
 
 

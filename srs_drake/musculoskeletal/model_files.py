@@ -8,6 +8,7 @@ bodies' mass properties, approximations made, provenance and attribution.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -24,6 +25,7 @@ from srs_drake.osim.functions import OsimFunction, function_from_dict
 from srs_drake.osim.model import OsimModel
 from srs_drake.osim.reader import MUSCLE_CLASS_MAPPING
 from srs_drake.osim.sdf import GROUND_FRAME, sdf_text
+from srs_drake.text_files import read_text
 
 FORMAT = "srs-drake model 1"
 BUILTIN_MODELS = ("standing2d", "standing2d_one_leg", "leg3d", "subject01_leg3d")
@@ -137,8 +139,10 @@ def resolve_model_dir(name_or_dir: str | Path) -> Path:
         return builtin_model_dir(str(name_or_dir))
     path = Path(name_or_dir)
     if not path.is_dir():
+        hint = (" (an .osim file: import it with srs-drake import-osim first)"
+                if path.suffix.lower() == ".osim" else "")
         raise ModelFileError(f"{name_or_dir!r} is neither a built-in model "
-                             f"({', '.join(BUILTIN_MODELS)}) nor a model directory")
+                             f"({', '.join(BUILTIN_MODELS)}) nor a model directory{hint}")
     return path
 
 
@@ -189,8 +193,8 @@ class ModelDescription:
         for c in self.coordinates:
             if c.name == name:
                 return c
-        raise ValueError(f"unknown coordinate {name!r} in model {self.name}; coordinates: "
-                         f"{', '.join(c.name for c in self.coordinates)}")
+        raise SrsDrakeError(f"unknown coordinate {name!r} in model {self.name}; coordinates: "
+                            f"{', '.join(c.name for c in self.coordinates)}")
 
     @property
     def free_coordinates(self) -> tuple[str, ...]:
@@ -206,9 +210,29 @@ def _read_json(path: Path) -> dict:
         raise ModelFileError(f"{path}: missing (a model directory needs model.sdf, "
                              "muscles.json and model.json)")
     try:
-        return json.loads(path.read_text())
+        data = json.loads(read_text(path, "model file", ModelFileError))
     except json.JSONDecodeError as err:
         raise ModelFileError(f"{path}: not valid JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise ModelFileError(f"{path}: expected a JSON object, got a {type(data).__name__}")
+    return data
+
+
+@contextlib.contextmanager
+def _fields_of(path: Path):
+    """A missing or mistyped field of a model file is the file's fault: say which."""
+    try:
+        yield
+    except KeyError as err:
+        raise ModelFileError(f"{path}: no {err.args[0]!r} (a damaged or hand-edited model "
+                             "file; write it again with srs-drake import-osim)") from None
+    except (TypeError, IndexError, AttributeError) as err:
+        raise ModelFileError(f"{path}: a field has the wrong type ({err}); write the model "
+                             "again with srs-drake import-osim") from None
+    except ValueError as err:
+        if isinstance(err, SrsDrakeError):
+            raise
+        raise ModelFileError(f"{path}: a field has a wrong value ({err})") from None
 
 
 def load_model_description(name_or_dir: str | Path) -> ModelDescription:
@@ -221,12 +245,23 @@ def load_model_description(name_or_dir: str | Path) -> ModelDescription:
     if meta.get("format") != FORMAT:
         raise ModelFileError(f"{directory / 'model.json'}: format {meta.get('format')!r}, "
                              f"expected {FORMAT!r}")
-    coords = tuple(
-        CoordinateInfo(c["name"], c["motion_type"], float(c["default_value"]),
-                       (float(c["range"][0]), float(c["range"][1])), bool(c["locked"]),
-                       float(c["value_if_locked"]))
-        for c in meta["coordinates"]
-    )
+    with _fields_of(directory / "model.json"):
+        coords = tuple(
+            CoordinateInfo(c["name"], c["motion_type"], float(c["default_value"]),
+                           (float(c["range"][0]), float(c["range"][1])), bool(c["locked"]),
+                           float(c["value_if_locked"]))
+            for c in meta["coordinates"]
+        )
+        name = str(meta["name"])
+        if np.shape(np.asarray(meta["gravity_in_opensim_ground"], dtype=float)) != (3,):
+            raise ModelFileError(f"{directory / 'model.json'}: gravity_in_opensim_ground must "
+                                 "hold 3 numbers")
+    with _fields_of(directory / "muscles.json"):
+        return _described(directory, name, sdf, meta, coords, muscles)
+
+
+def _described(directory: Path, name: str, sdf: Path, meta: dict,
+               coords: tuple[CoordinateInfo, ...], muscles: dict) -> ModelDescription:
     rows = muscles["muscles"]
     if not rows:
         raise ModelFileError(f"{directory / 'muscles.json'}: no muscles")
@@ -262,6 +297,6 @@ def load_model_description(name_or_dir: str | Path) -> ModelDescription:
             raise ModelFileError(f"{directory / 'muscles.json'}: geometry correction of joint "
                                  f"{corr['joint']!r} names unknown coordinate "
                                  f"{corr['coordinate']!r}")
-    return ModelDescription(name=meta["name"], directory=directory, sdf_path=sdf, meta=meta,
+    return ModelDescription(name=name, directory=directory, sdf_path=sdf, meta=meta,
                             coordinates=coords, muscle_parameters=params, points=tuple(points),
                             geometry_corrections=corrections)

@@ -44,6 +44,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle._ops import float_values
 from srs_drake.musculoskeletal.model_files import ModelDescription
 from srs_drake.scratch import declare_scratch_context, scratch_context
@@ -72,8 +73,8 @@ class _PathLayout:
         self.bodies = []
         for name in sorted({p.body for p in points}):
             if not plant.HasBodyNamed(name):
-                raise ValueError(f"model {description.name}: a muscle path names body "
-                                 f"{name!r}, which the plant does not have")
+                raise SrsDrakeError(f"model {description.name}: a muscle path names body "
+                                    f"{name!r}, which the plant does not have")
             idx = np.array([i for i, p in enumerate(points) if p.body == name])
             moving = [i for i in idx if points[i].kind == "moving"]
             self.bodies.append((plant.GetBodyByName(name), idx, moving))
@@ -101,8 +102,8 @@ class _PathLayout:
                                          idx))
         corrected = [i for c in self.corrections for i in c[4]]
         if len(corrected) != len(set(corrected)):
-            raise ValueError(f"model {description.name}: a path point lies beyond two "
-                             "hinge-approximated joints; not supported")
+            raise SrsDrakeError(f"model {description.name}: a path point lies beyond two "
+                                "hinge-approximated joints; not supported")
 
         self._segments: dict[bytes, tuple] = {}
 
@@ -263,7 +264,7 @@ def MusclePaths_(T):
             q_values = q if is_float else float_values(q)
             if not np.all(np.isfinite(q_values)):
                 bad = int(np.flatnonzero(~np.isfinite(q_values))[0])
-                raise ValueError(f"MusclePaths: plant_state position {bad} is not finite")
+                raise SrsDrakeError(f"MusclePaths: plant_state position {bad} is not finite")
             plant = self._plant
             ctx = scratch_context(self._scratch, context)
             plant.SetPositions(ctx, q)

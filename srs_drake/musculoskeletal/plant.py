@@ -12,7 +12,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint
 from pydrake.systems.framework import DiagramBuilder
 
-from srs_drake.musculoskeletal.model_files import ModelDescription, load_model_description
+from srs_drake.errors import SrsDrakeError
+from srs_drake.musculoskeletal.model_files import (
+    ModelDescription,
+    ModelFileError,
+    load_model_description,
+)
 
 # OpenSim's ground (y up) expressed in Drake's world (z up): +90 deg about x.
 R_WORLD_OPENSIM = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -32,8 +37,8 @@ class MusculoskeletalModel:
     def joint(self, coordinate: str):
         self.description.coordinate(coordinate)  # names the model on failure
         if not self.plant.HasJointNamed(coordinate):
-            raise ValueError(f"coordinate {coordinate!r} of model {self.name} is locked "
-                             "(welded); it has no joint in the plant")
+            raise SrsDrakeError(f"coordinate {coordinate!r} of model {self.name} is locked "
+                                "(welded); it has no joint in the plant")
         return self.plant.GetJointByName(coordinate)
 
     def position_index(self, coordinate: str) -> int:
@@ -65,7 +70,12 @@ def add_model(builder: DiagramBuilder | None, model: str | Path | ModelDescripti
     plant = MultibodyPlant(time_step)
     if builder is not None:
         plant = builder.AddNamedSystem(f"{description.name}_plant", plant)
-    Parser(plant).AddModels(str(description.sdf_path))
+    try:
+        Parser(plant).AddModels(str(description.sdf_path))
+    except RuntimeError as err:  # Drake's parser reports a bad file as a RuntimeError
+        detail = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ModelFileError(f"{description.sdf_path}: Drake cannot parse it ({detail}); "
+                             "write the model again with srs-drake import-osim") from None
     plant.mutable_gravity_field().set_gravity_vector(
         R_WORLD_OPENSIM @ description.gravity_in_opensim_ground)
     plant.Finalize()

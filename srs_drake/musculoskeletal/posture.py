@@ -15,6 +15,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.musculoskeletal.plant import MusculoskeletalModel
 
 NON_BODY_LINKS = ("platform",)
@@ -105,8 +106,8 @@ def solve_standing_posture(model: MusculoskeletalModel, *, knee: float = math.ra
             J[:, k] = (residual(x + dx) - residual(x - dx)) / 2e-7
         x = x - np.linalg.solve(J, r)
     else:
-        raise ValueError(f"model {model.name}: no standing posture found with the center of "
-                         f"mass {com_anterior_of_ankle * 100:.1f} cm anterior of the ankle")
+        raise SrsDrakeError(f"model {model.name}: no standing posture found with the center of "
+                            f"mass {com_anterior_of_ankle * 100:.1f} cm anterior of the ankle")
     return evaluate_posture(model, {ankle: float(x[0]), knee_name: knee, hip: float(x[1])},
                             ankle, trunk)
 

@@ -71,7 +71,8 @@ class BuildOptions:
     (added to those locked in the file). mass_scale: body -> factor on mass
     and inertia. force_scale: muscle -> factor on max isometric force
     (``"*"`` for all). hinge_fit_range: range of the rotation coordinate over
-    which translation-coupled hinges are fitted (rad).
+    which translation-coupled hinges are fitted (rad). allow_lock_out_of_range:
+    accept a lock value outside the coordinate's range in the .osim file.
     """
 
     name: str
@@ -83,6 +84,7 @@ class BuildOptions:
     force_scale: Mapping[str, float] = dataclasses.field(default_factory=dict)
     hinge_fit_range: tuple[float, float] = DEFAULT_HINGE_FIT_RANGE
     platform_mass: float = 10.0
+    allow_lock_out_of_range: bool = False
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -358,11 +360,14 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
             raise ModelBuildError(f"--lock {name}: unknown coordinate; coordinates in "
                                   f"{model.name}: {', '.join(model.coordinates)}")
         lo, hi = model.coordinates[name].range
-        if not (math.isfinite(value) and lo <= value <= hi):
+        if not math.isfinite(value):
+            raise ModelBuildError(f"--lock {name}={value!r}: the value must be finite")
+        if not (lo <= value <= hi or options.allow_lock_out_of_range):
             raise ModelBuildError(
                 f"--lock {name}={value!r}: outside the coordinate's range [{lo:.6g}, {hi:.6g}] "
                 f"(radians for angles, which --lock takes in degrees: "
-                f"[{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg)")
+                f"[{math.degrees(lo):.4g}, {math.degrees(hi):.4g}] deg); pass "
+                "--allow-out-of-range to lock it there anyway")
     for name, value in options.mass_scale.items():
         if name not in model.bodies:
             raise ModelBuildError(f"--mass-scale {name}: unknown body; bodies in {model.name}: "

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError, shown
+
 
 class OsimFunction:
     """A scalar function of one coordinate."""
@@ -101,14 +103,14 @@ class _KnotFunction(OsimFunction):
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         if x.ndim != 1 or x.shape != y.shape or x.size < 2:
-            raise ValueError(f"{self.kind}: needs matching x and y with at least 2 points, "
-                             f"got {x.size} x and {y.size} y values")
+            raise SrsDrakeError(f"{self.kind}: needs matching x and y with at least 2 points, "
+                                f"got {x.size} x and {y.size} y values")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise ValueError(f"{self.kind}: x and y must be finite")
+            raise SrsDrakeError(f"{self.kind}: x and y must be finite")
         steps = np.diff(x)
         if np.any(steps <= 0) if self.strictly_increasing else np.any(steps < 0):
-            raise ValueError(f"{self.kind}: x values must "
-                             + ("increase strictly" if self.strictly_increasing
+            raise SrsDrakeError(f"{self.kind}: x values must "
+                                + ("increase strictly" if self.strictly_increasing
                                 else "not decrease"))
         self.x, self.y = x, y
 
@@ -253,7 +255,7 @@ class MultiplierFunction(OsimFunction):
 
     def __init__(self, function: OsimFunction, scale: float):
         if not np.isfinite(scale):
-            raise ValueError(f"MultiplierFunction: scale must be finite, got {scale!r}")
+            raise SrsDrakeError(f"MultiplierFunction: scale must be finite, got {shown(scale)}")
         self.function, self.scale = function, float(scale)
 
     def value(self, x):
@@ -375,7 +377,7 @@ class PolynomialFunction(OsimFunction):
     def __init__(self, coefficients):
         c = np.asarray(coefficients, dtype=float)
         if c.ndim != 1 or c.size < 1 or not np.all(np.isfinite(c)):
-            raise ValueError("PolynomialFunction: needs one or more finite coefficients")
+            raise SrsDrakeError("PolynomialFunction: needs one or more finite coefficients")
         self.coefficients = c
         self._d1 = np.polyder(c) if c.size > 1 else np.zeros(1)
         self._d2 = np.polyder(self._d1) if self._d1.size > 1 else np.zeros(1)
@@ -422,17 +424,17 @@ class GCVSpline(OsimFunction):
         y = np.asarray(y, dtype=float)
         m = int(half_order)
         if m < 1 or m != half_order:
-            raise ValueError(f"GCVSpline: half_order must be a positive integer, got "
-                             f"{half_order!r}")
+            raise SrsDrakeError(f"GCVSpline: half_order must be a positive integer, got "
+                                f"{half_order!r}")
         if error_variance != 0.0:
-            raise ValueError(f"GCVSpline: only error_variance 0 (interpolation) is supported, "
-                             f"got {error_variance!r}")
+            raise SrsDrakeError(f"GCVSpline: only error_variance 0 (interpolation) is supported, "
+                                f"got {shown(error_variance)}")
         if x.ndim != 1 or x.shape != y.shape or x.size < 2 * m:
-            raise ValueError(f"GCVSpline: needs matching x and y with at least {2 * m} points")
+            raise SrsDrakeError(f"GCVSpline: needs matching x and y with at least {2 * m} points")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            raise ValueError("GCVSpline: x and y must be finite")
+            raise SrsDrakeError("GCVSpline: x and y must be finite")
         if np.any(np.diff(x) <= 0):
-            raise ValueError("GCVSpline: x values must increase strictly")
+            raise SrsDrakeError("GCVSpline: x values must increase strictly")
         self.half_order, self.x, self.y = m, x, y
         n, p = x.size, 2 * m - 1
         # Centre and scale for conditioning; the spline is the same function.
@@ -521,4 +523,4 @@ def function_from_dict(data: dict) -> OsimFunction:
         return PolynomialFunction(data["coefficients"])
     if kind == "GCVSpline":
         return GCVSpline(data["half_order"], data["x"], data["y"])
-    raise ValueError(f"unknown function type {kind!r}")
+    raise SrsDrakeError(f"unknown function type {kind!r}")

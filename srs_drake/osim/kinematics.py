@@ -14,6 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.osim.model import Joint, OsimModel
 
 
@@ -44,8 +45,8 @@ def axis_value(axis, q: Mapping[str, float]) -> float:
     if not axis.coordinates:
         return float(axis.function.value(0.0))
     if len(axis.coordinates) > 1:
-        raise ValueError(f"transform axis {axis.name} couples several coordinates "
-                         f"{axis.coordinates}")
+        raise SrsDrakeError(f"transform axis {axis.name} couples several coordinates "
+                            f"{axis.coordinates}")
     return float(axis.function.value(q[axis.coordinates[0]]))
 
 
@@ -73,7 +74,7 @@ def coordinate_values(model: OsimModel, overrides: Mapping[str, float] | None = 
     if overrides:
         unknown = set(overrides) - set(q)
         if unknown:
-            raise ValueError(f"unknown coordinate(s) {sorted(unknown)}; known: {', '.join(q)}")
+            raise SrsDrakeError(f"unknown coordinate(s) {sorted(unknown)}; known: {', '.join(q)}")
         q.update(overrides)
     return q
 

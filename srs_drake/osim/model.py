@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.osim.functions import OsimFunction
 
 
@@ -155,7 +156,7 @@ class OsimModel:
             if m.name == name:
                 return m
         known = ", ".join(m.name for m in self.muscles)
-        raise ValueError(f"unknown muscle {name!r}; muscles in {self.name}: {known}")
+        raise SrsDrakeError(f"unknown muscle {name!r}; muscles in {self.name}: {known}")
 
     @property
     def total_mass(self) -> float:

@@ -53,6 +53,7 @@ from srs_drake.osim.model import (
     PathPoint,
     TransformAxis,
 )
+from srs_drake.text_files import read_text
 
 GROUND = "ground"
 SUPPORTED_JOINTS = ("CustomJoint", "PinJoint", "WeldJoint")
@@ -218,17 +219,20 @@ class _Reader:
 
     # -- model ------------------------------------------------------------
     def read(self) -> OsimModel:
-        if not self.path.exists():
-            raise OsimImportError(f"{self.path}: no such file")
+        text = read_text(self.path, ".osim file", OsimImportError)
         try:
-            root = ET.parse(self.path).getroot()
+            root = ET.fromstring(text)
         except ET.ParseError as err:
             raise OsimImportError(f"{self.path.name}: malformed XML: {err}") from None
         model = root.find("Model") if root.tag == "OpenSimDocument" else None
         if model is None:
             raise OsimImportError(f"{self.path.name}: not an OpenSim model (no "
                                   "<OpenSimDocument><Model>)")
-        version = int(root.get("Version", "0") or 0)
+        raw_version = root.get("Version", "0") or "0"
+        if not raw_version.strip().isdigit():
+            raise OsimImportError(f"{self.path.name}: <OpenSimDocument Version="
+                                  f"{raw_version!r}> is not a version number")
+        version = int(raw_version)
         name = model.get("name", self.path.stem)
         where = f"Model[{name}]"
         if version and version < 30000:

@@ -35,6 +35,7 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, Ini
 from pydrake.solvers import MathematicalProgram
 
 from srs_drake import snopt
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.muscle.validation import check_no_push
@@ -120,7 +121,7 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
         ("Major iterations limit", 500)))
     bounds = f"[{float(np.min(lower)):g}, {upper:g}]"
     if not report.success:
-        raise ValueError(
+        raise SrsDrakeError(
             f"the posture cannot be held by the muscles with activations in {bounds} "
             f"(their minimum activation to {upper:g}): SNOPT did not converge "
             f"({report.status}, exit code {report.exit_code}: {report.exit_message})")
@@ -139,7 +140,7 @@ def solve_baseline_activations(parameters: MuscleParameters, mtu_length: np.ndar
     if np.max(np.abs(g)) > BALANCE_TOLERANCE:
         worst = ", ".join(f"{c} {v:+.3g} N m" for c, v in zip(coordinates, g)
                           if abs(v) > BALANCE_TOLERANCE)
-        raise ValueError(
+        raise SrsDrakeError(
             f"the posture cannot be held by the muscles with activations in {bounds} "
             f"(their minimum activation to {upper:g}) "
             f"(solver: {report.status}; unbalanced: {worst})")

@@ -29,6 +29,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem_
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, TrajectorySource
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle.parameters import MuscleParameters
 from srs_drake.muscle.system import MuscleTendonUnits
 from srs_drake.musculoskeletal.actuation import MuscleActuation
@@ -135,8 +136,8 @@ def build_perturbation_diagram(model_name: str, parameters: MuscleParameters | N
     plant = model.plant
     params = parameters if parameters is not None else model.description.muscle_parameters
     if params.names != model.description.muscle_names:
-        raise ValueError(f"muscle parameters are for {list(params.names)}, the model has "
-                         f"{list(model.description.muscle_names)}")
+        raise SrsDrakeError(f"muscle parameters are for {list(params.names)}, the model has "
+                            f"{list(model.description.muscle_names)}")
     n, nv = params.size, plant.num_velocities()
     if not with_muscles:
         return _build_without_muscles(builder, model, platform_trajectory)

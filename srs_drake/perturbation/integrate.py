@@ -79,7 +79,12 @@ def _integrate_radau5(diagram, context, duration, grid, accuracy, max_step) -> I
     def rhs(t, x):
         eval_context.SetTime(t)
         eval_context.SetContinuousState(x)
-        return diagram.EvalTimeDerivatives(eval_context).CopyToVector()
+        try:
+            return diagram.EvalTimeDerivatives(eval_context).CopyToVector()
+        except IntegrationError:
+            raise
+        except SrsDrakeError as err:  # e.g. a muscle gone slack as the body falls
+            raise IntegrationError(f"at t = {t:.4g} s of the simulation: {err}") from None
 
     atol = accuracy * ABSOLUTE_TOLERANCE_RATIO
     start = time.perf_counter()
@@ -116,8 +121,12 @@ def _integrate_drake(diagram, context, duration, grid, scheme, accuracy,
     simulator.set_monitor(record)
     t0 = context.get_time()
     start = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo(t0 + duration)
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(t0 + duration)
+    except SrsDrakeError as err:
+        raise IntegrationError(f"at t = {context.get_time():.4g} s of the simulation: "
+                               f"{err}") from None
     seconds = time.perf_counter() - start
     sampled = _hermite(diagram, context, np.array(times), np.array(states).T,
                        t0 + np.asarray(grid, dtype=float))

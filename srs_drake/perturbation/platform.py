@@ -27,6 +27,9 @@ import numpy as np
 from pydrake.polynomial import Polynomial
 from pydrake.trajectories import PiecewisePolynomial
 
+from srs_drake.errors import SrsDrakeError, shown
+from srs_drake.text_files import read_text
+
 G = 9.80665
 DIRECTIONS = ("forward", "backward")
 
@@ -43,12 +46,12 @@ class RampAndHold:
 
     def __post_init__(self) -> None:
         if self.direction not in DIRECTIONS:
-            raise ValueError(f"unknown direction {self.direction!r}; use 'forward' or "
-                             "'backward'")
+            raise SrsDrakeError(f"unknown direction {self.direction!r}; use 'forward' or "
+                                "'backward'")
         for name in ("excursion", "peak_velocity", "peak_acceleration", "duration"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"platform {name} must be positive, got {value!r}")
+                raise SrsDrakeError(f"platform {name} must be positive, got {shown(value)}")
 
     @property
     def sign(self) -> float:
@@ -71,8 +74,8 @@ class RampAndHold:
                     f"{2 * V / ta:g} m/s^2 for peak velocity {V:g} m/s, excursion {D:g} m and "
                     f"duration {T:g} s")
         if problems:
-            raise ValueError("platform motion cannot meet all four numbers together: "
-                             + "; ".join(problems))
+            raise SrsDrakeError("platform motion cannot meet all four numbers together: "
+                                + "; ".join(problems))
         return ta, ta - V / A
 
     def trajectory(self, hold_until: float | None = None) -> PiecewisePolynomial:
@@ -126,55 +129,82 @@ ACCELERATION_COLUMNS = ("acceleration", "platform_acceleration", "a")
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
     """Header and numbers of a CSV or an OpenSim ``.mot``/``.sto`` file."""
-    text = path.read_text().splitlines()
+    text = read_text(path, "platform file").splitlines()
     if path.suffix.lower() in (".mot", ".sto"):
         try:
             end = next(i for i, line in enumerate(text) if line.strip().lower() == "endheader")
         except StopIteration:
-            raise ValueError(f"{path}: no 'endheader' line (not an OpenSim .mot/.sto file)") \
+            raise SrsDrakeError(f"{path}: no 'endheader' line (not an OpenSim .mot/.sto file)") \
                 from None
+        if end + 1 >= len(text):
+            raise SrsDrakeError(f"{path}: no column labels after 'endheader'")
         header = text[end + 1].split()
-        rows = [line.split() for line in text[end + 2:] if line.strip()]
+        rows = [line.split() for line in text[end + 2:]]
     else:
-        reader = list(csv.reader(line for line in text if line.strip()
-                                 and not line.startswith("#")))
-        if not reader:
-            raise ValueError(f"{path}: empty file")
-        header, rows = [h.strip() for h in reader[0]], reader[1:]
+        lines = [(n, line) for n, line in enumerate(text, start=1)
+                 if line.strip() and not line.startswith("#")]
+        if not lines:
+            raise SrsDrakeError(f"{path}: empty file")
+        parsed = list(csv.reader(line for _, line in lines))
+        header = [h.strip() for h in parsed[0]]
+        rows = parsed[1:]
+    lowered = [h.lower() for h in header]
+    for j, name in enumerate(lowered):
+        if not name:
+            raise SrsDrakeError(f"{path}: column {j + 1} has no name")
+        if name in lowered[:j]:
+            raise SrsDrakeError(f"{path}: column {header[j]!r} appears twice")
+    numbers = []
+    for k, row in enumerate(rows):
+        if not any(v.strip() for v in row):
+            continue
+        where = f"{path}: data row {k + 1}"
+        if len(row) != len(header):
+            raise SrsDrakeError(f"{where} has {len(row)} values for {len(header)} columns "
+                                f"({', '.join(header)})")
+        try:
+            numbers.append([float(v) for v in row])
+        except ValueError:
+            bad = next(v for v in row if not _is_number(v))
+            raise SrsDrakeError(f"{where}: {bad.strip()!r} is not a number") from None
+    if len(numbers) < 2:
+        raise SrsDrakeError(f"{path}: expected at least two rows of {len(header)} columns")
+    return lowered, np.array(numbers, dtype=float)
+
+
+def _is_number(text: str) -> bool:
     try:
-        data = np.array([[float(v) for v in row] for row in rows], dtype=float)
-    except ValueError as err:
-        raise ValueError(f"{path}: a value is not a number ({err})") from None
-    if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != len(header):
-        raise ValueError(f"{path}: expected at least two rows of {len(header)} columns")
-    return [h.lower() for h in header], data
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def load_platform_trajectory(path: str | Path) -> PiecewisePolynomial:
     """Measured platform motion: a CSV or ``.mot``/``.sto`` file with a ``time`` column [s]
     and a position [m], velocity [m/s] or acceleration [m/s^2] column.
 
-    Position is interpolated by a cubic spline with continuous second derivative;
+    Position is interpolated by a cubic spline with continuous second derivative and
+    not-a-knot ends (a cubic motion is reproduced exactly);
     velocity or acceleration are integrated (trapezoid rule) from rest at the first
-    sample. Time must increase strictly and every value be finite; errors name the
-    file and column.
+    sample. Time must increase strictly, every value be finite and there be at least four
+    samples; errors name the file, row and column. ``check_platform_motion`` then checks
+    the motion against the simulation it drives.
     """
     path = Path(path)
-    if not path.exists():
-        raise ValueError(f"{path}: no such platform file")
     header, data = _read_table(path)
     if "time" not in header:
-        raise ValueError(f"{path}: missing column 'time' (columns: {', '.join(header)})")
+        raise SrsDrakeError(f"{path}: missing column 'time' (columns: {', '.join(header)})")
     t = data[:, header.index("time")]
     for j, name in enumerate(header):
         bad = ~np.isfinite(data[:, j])
         if bad.any():
-            raise ValueError(f"{path}: column {name!r} has a non-finite value at row "
-                             f"{int(np.flatnonzero(bad)[0]) + 1}")
+            raise SrsDrakeError(f"{path}: column {name!r} has a non-finite value at row "
+                                f"{int(np.flatnonzero(bad)[0]) + 1}")
     if np.any(np.diff(t) <= 0):
         k = int(np.flatnonzero(np.diff(t) <= 0)[0])
-        raise ValueError(f"{path}: column 'time' does not increase at row {k + 2} "
-                         f"({t[k]:g} then {t[k + 1]:g})")
+        raise SrsDrakeError(f"{path}: column 'time' does not increase at row {k + 2} "
+                            f"({t[k]:g} then {t[k + 1]:g})")
     found = {kind: next((c for c in cols if c in header), None) for kind, cols in
              (("position", POSITION_COLUMNS), ("velocity", VELOCITY_COLUMNS),
               ("acceleration", ACCELERATION_COLUMNS))}
@@ -188,13 +218,52 @@ def load_platform_trajectory(path: str | Path) -> PiecewisePolynomial:
         v = np.concatenate([[0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))])
         x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
     else:
-        raise ValueError(f"{path}: missing a platform column: one of position "
-                         f"({', '.join(POSITION_COLUMNS)}), velocity or acceleration; "
-                         f"columns are {', '.join(header)}")
+        raise SrsDrakeError(f"{path}: missing a platform column: one of position "
+                            f"({', '.join(POSITION_COLUMNS)}), velocity or acceleration; "
+                            f"columns are {', '.join(header)}")
     x = x - x[0]
     t = t - t[0]
-    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-        t, x.reshape(1, -1), np.zeros((1, 1)), np.zeros((1, 1)))
+    if t.size < 4:
+        raise SrsDrakeError(f"{path}: {t.size} samples; a measured platform motion needs at "
+                            "least four (its spline is cubic)")
+    # Not-a-knot ends: a clamped zero end slope would force a moving recording to rest at
+    # its last sample (an acceleration spike that is not in the data).
+    return PiecewisePolynomial.CubicWithContinuousSecondDerivatives(t, x.reshape(1, -1), False)
+
+
+MAX_PLATFORM_EXCURSION = 1.0
+"""m: a platform file moving further than this looks like millimetres (SPEC 4's ramp: 0.12 m)."""
+MAX_PLATFORM_ACCELERATION = 3 * 9.81
+"""m/s^2 (3 g): measured support-surface perturbations stay well below (SPEC 4: 2.8 m/s^2)."""
+
+
+def check_platform_motion(traj: PiecewisePolynomial, path: Path, duration: float) -> None:
+    """Refuse a measured platform motion that cannot be what the user meant: one that ends
+    before the simulated ``duration`` (the platform would be forced to rest there), moves
+    more than ``MAX_PLATFORM_EXCURSION`` or accelerates more than
+    ``MAX_PLATFORM_ACCELERATION`` (both look like millimetres, or like unfiltered noise)."""
+    end = traj.end_time()
+    if end < duration - 1e-9:
+        raise SrsDrakeError(f"{path}: the platform motion ends at {end:g} s, before the "
+                            f"simulated duration {duration:g} s; give a file that covers it "
+                            "or a shorter --duration")
+    breaks = np.asarray(traj.get_segment_times())
+    t = np.unique(np.concatenate([np.linspace(0.0, end, 2001), breaks,
+                                  0.5 * (breaks[1:] + breaks[:-1])]))
+    x = np.array([traj.value(ti)[0, 0] for ti in t])
+    a = np.array([traj.EvalDerivative(ti, 2)[0, 0] for ti in t])
+    i = int(np.argmax(np.abs(x)))
+    if abs(x[i]) > MAX_PLATFORM_EXCURSION:
+        raise SrsDrakeError(f"{path}: the platform moves {abs(x[i]):.4g} m (at {t[i]:g} s), "
+                            f"more than {MAX_PLATFORM_EXCURSION:g} m: this looks like "
+                            "millimetres; the file's position must be in metres")
+    k = int(np.argmax(np.abs(a)))
+    if abs(a[k]) > MAX_PLATFORM_ACCELERATION:
+        raise SrsDrakeError(
+            f"{path}: the platform accelerates at {abs(a[k]):.4g} m/s^2 (at {t[k]:g} s), "
+            f"more than 3 g ({MAX_PLATFORM_ACCELERATION:.4g} m/s^2): this looks like "
+            "millimetres or unfiltered position noise; give metres, filter the position, "
+            "or give velocity or acceleration")
 
 
 def stationary_platform(until: float = 1.0) -> PiecewisePolynomial:

@@ -26,10 +26,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.muscle import mechanics
 from srs_drake.muscle.equilibrium import equilibrate
 from srs_drake.muscle.parameters import MuscleParameters
@@ -42,6 +44,7 @@ from srs_drake.perturbation.integrate import RADAU5, integrate
 from srs_drake.perturbation.platform import (
     DIRECTIONS,
     RampAndHold,
+    check_platform_motion,
     load_platform_trajectory,
     stationary_platform,
 )
@@ -50,6 +53,10 @@ JOINTS = {"ankle": "ankle_angle_r", "knee": "knee_angle_r", "hip": "hip_flexion_
 FOOT_WELD = "calcn_r_on_platform"
 STIFFNESS_ROTATION = math.radians(0.1)
 REPORT_TIMES = (0.05, 0.1)
+
+
+MAX_DURATION = 2.0
+"""s: the longest forward simulation of a perturbation (module doc)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,13 +80,17 @@ class PerturbationOptions:
 
     def __post_init__(self) -> None:
         if self.direction not in DIRECTIONS:
-            raise ValueError(f"unknown direction {self.direction!r}; use 'forward' or "
-                             "'backward'")
+            raise SrsDrakeError(f"unknown direction {self.direction!r}; use 'forward' or "
+                                "'backward'")
         for name in ("duration", "tendon_stiffness_scale", "integrator_accuracy", "max_step",
                      "sample_period"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value!r}")
+                raise SrsDrakeError(f"{name} must be positive, got {shown(value)}")
+        if self.duration > MAX_DURATION:
+            raise SrsDrakeError(f"duration {self.duration:g} s: at most {MAX_DURATION:g} s (the "
+                                "model has no feedback control and falls within about a second; "
+                                "SPEC 4 simulates the first 0.1 s)")
 
     def label(self) -> str:
         return (f"{'SRS' if self.srs else 'no SRS'}, kT x{self.tendon_stiffness_scale:g}, "
@@ -140,7 +151,29 @@ def _platform_trajectory(options: PerturbationOptions):
     if options.platform == "none":
         return stationary_platform(max(options.duration, 1.0))
     traj = load_platform_trajectory(Path(options.platform))
+    check_platform_motion(traj, Path(options.platform), options.duration)
     return traj
+
+
+BALANCE_WARNING_NM = 1.0
+"""Given activations whose muscle torques miss gravity's by more than this on a coordinate
+[N m] leave the posture out of balance before the platform moves: a warning names it."""
+
+
+def warn_if_out_of_balance(baseline: BaselineActivations, model_name: str) -> str | None:
+    """Warn (``warnings.warn``) when given activations do not hold the standing posture:
+    the residual ``tau_muscles + tau_gravity`` per coordinate, in N m."""
+    residual = baseline.muscle_torques + baseline.gravity_torques
+    off = np.flatnonzero(np.abs(residual) > BALANCE_WARNING_NM)
+    if off.size == 0:
+        return None
+    message = (f"the given activations leave model {model_name}'s standing posture out of "
+               f"balance by " + ", ".join(f"{baseline.coordinates[i]} {residual[i]:+.2f} N m"
+                                          for i in off)
+               + f" (more than {BALANCE_WARNING_NM:g} N m): the body starts to fall before the "
+               "platform moves")
+    warnings.warn(message, UserWarning, stacklevel=2)
+    return message
 
 
 def posture_geometry(setup, posture):
@@ -203,7 +236,7 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
     model, plant, diagram = setup.model, setup.plant, setup.diagram
     posture_info = model.description.meta.get("standing_posture")
     if not posture_info:
-        raise ValueError(f"model {model.name} has no standing posture in its model.json")
+        raise SrsDrakeError(f"model {model.name} has no standing posture in its model.json")
     posture = dict(posture_info["coordinates_rad"])
     lMT, R, tau_g, q0 = posture_geometry(setup, posture)
     balanced = [c for c in model.free_coordinates() if c != PLATFORM_JOINT]
@@ -211,12 +244,13 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
     if options.activations is not None:
         act = np.asarray(options.activations, dtype=float)
         if act.shape != (params.size,):
-            raise ValueError(f"activations: expected {params.size} values, one per muscle "
-                             f"({', '.join(params.names)}), got {act.shape}")
+            raise SrsDrakeError(f"activations: expected {params.size} values, one per muscle "
+                                f"({', '.join(params.names)}), got {act.shape}")
         F = mechanics.static_equilibrium(lMT, act, params, names=params.names)
         baseline = BaselineActivations(act, F, params.max_isometric_force * F, tuple(balanced),
                                        R[:, cols].T @ (params.max_isometric_force * F),
                                        tau_g[cols], "given", "given")
+        warn_if_out_of_balance(baseline, model.name)
     else:
         baseline = solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols],
                                               tuple(balanced))

@@ -13,7 +13,6 @@ computed from those numbers. Progress goes to stderr.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,11 +44,18 @@ class StudyOptions:
         builtin_muscles([self.muscle])
 
 
-def _progress(message: str) -> None:
-    print(f"[srs-drake study] {message}", file=sys.stderr, flush=True)
+def study_steps() -> int:
+    """The number of progress steps of a study: stretch tests, perturbation cells, fits,
+    the example trade-off, figure-5 chain simulations and walking fits."""
+    from srs_drake.fit.table import TRIALS, VARIANTS, WINDOWS
+    from srs_drake.perturbation.grid import CELLS
+
+    fits = len(TRIALS) * len(WINDOWS) * len(VARIANTS) * 2
+    chain = len(TRIALS) * len(VARIANTS) * 2
+    return 2 + len(CELLS) + fits + 1 + chain + 2
 
 
-def _stretch_section(opts: StudyOptions) -> tuple[list[str], dict]:
+def _stretch_section(opts: StudyOptions, progress) -> tuple[list[str], dict]:
     lines = ["## Stretch test", ""]
     lines += [
         f"One muscle-tendon unit ({opts.muscle}) starts in static equilibrium with its fiber at "
@@ -61,7 +67,7 @@ def _stretch_section(opts: StudyOptions) -> tuple[list[str], dict]:
     numbers = {}
     for activation in (opts.activation, opts.low_activation):
         stem = f"stretch_a{activation:g}"
-        _progress(f"stretch test, activation {activation:g}")
+        progress(f"stretch test, activation {activation:g}")
         start = time.perf_counter()
         result = run_stretch_protocol(StretchProtocol(muscle=opts.muscle, activation=activation))
         wall = time.perf_counter() - start
@@ -104,11 +110,11 @@ def _stretch_section(opts: StudyOptions) -> tuple[list[str], dict]:
     return lines, numbers
 
 
-def _perturbation_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
+def _perturbation_section(opts: StudyOptions, progress) -> tuple[list[str], list[dict]]:
     from srs_drake.musculoskeletal.plant import load_model
     from srs_drake.perturbation.grid import table_markdown, write_grid
 
-    rows, paths = write_grid(opts.out, progress=_progress)
+    rows, paths = write_grid(opts.out, progress=progress)
     posture = load_model("standing2d").description.meta["standing_posture"]
     angles = ", ".join(f"{k} {v:+.2f} deg" for k, v in posture["coordinates_deg"].items())
     lines = [
@@ -140,12 +146,13 @@ def _perturbation_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
     return lines, rows
 
 
-def _torque_fit_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], list[dict]]:
+def _torque_fit_section(opts: StudyOptions, outcomes: dict,
+                        progress) -> tuple[list[str], list[dict]]:
     from srs_drake.fit.run import FitRequest, run_fit, tradeoff_figure
     from srs_drake.fit.table import conclusions, table_markdown, write_comparison
 
-    rows, paths = write_comparison(opts.out, progress=_progress, outcomes=outcomes)
-    _progress("torque fit: example trade-off curve")
+    rows, paths = write_comparison(opts.out, progress=progress, outcomes=outcomes)
+    progress("torque fit: example trade-off curve")
     example = run_fit(FitRequest(trial="synthetic-backward"))
     provenance.save_figure(tradeoff_figure(example.tradeoff, f"{example.trial.label}; curves "
                                            f"{example.problem.p.curve_set}"),
@@ -190,7 +197,7 @@ def _torque_fit_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], 
     return lines, rows
 
 
-def _chain_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], list[dict]]:
+def _chain_section(opts: StudyOptions, outcomes: dict, progress) -> tuple[list[str], list[dict]]:
     from srs_drake.fit.chain import chain_row, table_markdown
     from srs_drake.fit.table import TRIALS, VARIANTS
 
@@ -201,7 +208,7 @@ def _chain_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], list[
             outcome = outcomes[(trial_name, 0.1, srs, k, False)]
             for source, act in (("fit (100 ms pick)", outcome.solution.activations),
                                 ("least effort", None)):
-                _progress(f"figure-5 chain: {trial_name}, {'SRS' if srs else 'no SRS'}, "
+                progress(f"figure-5 chain: {trial_name}, {'SRS' if srs else 'no SRS'}, "
                           f"kT x{k:g}, {source}")
                 row, result = chain_row(outcome.trial, direction, srs, k, act, source)
                 rows.append(row)
@@ -230,7 +237,10 @@ def _chain_section(opts: StudyOptions, outcomes: dict) -> tuple[list[str], list[
         "the trial's platform direction; its joint angles are compared with the trial's own "
         "kinematics (RMSE over the first 50 and 100 ms). Beside each, the same variant at its "
         "least-effort baseline activations. The simulations use the fit's smooth SRS law "
-        "(width 1e-4).",
+        "(width 1e-4). The last column is the largest residual torque (muscles plus gravity) "
+        "of the activations in the standing posture at onset: fitted activations reproduce "
+        "the trial's torques, which need not balance the model exactly, so a residual starts "
+        "the model moving before the platform does.",
         "",
         "![fitted activations to motion](fit_chain.png)",
         "",
@@ -284,12 +294,12 @@ def _chain_figure(results: dict):
 WALK_START, WALK_WINDOW = 0.975, 0.05  # s: 50 ms around mid-stance of the right leg
 
 
-def _walking_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
+def _walking_section(opts: StudyOptions, progress) -> tuple[list[str], list[dict]]:
     from srs_drake.fit.run import FitRequest, active_bounds, run_fit, write_fit_outputs
 
     rows, outcomes = [], {}
     for srs in (False, True):
-        _progress(f"walking data: {'SRS' if srs else 'no SRS'}")
+        progress(f"walking data: {'SRS' if srs else 'no SRS'}")
         outcome = run_fit(FitRequest(trial="subject01-walk", model="subject01_leg3d",
                                      start=WALK_START, window=WALK_WINDOW, srs=srs,
                                      onset="steady", check_consistency=False))
@@ -367,15 +377,18 @@ def _walking_section(opts: StudyOptions) -> tuple[list[str], list[dict]]:
 
 def run_study(opts: StudyOptions) -> Path:
     """Run every analysis and write ``report.md``; returns its path."""
+    from srs_drake.progress import StepProgress
+
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    stretch_lines, stretch_numbers = _stretch_section(opts)
-    perturb_lines, perturb_rows = _perturbation_section(opts)
-    outcomes: dict = {}
-    fit_lines, fit_rows = _torque_fit_section(opts, outcomes)
-    chain_lines, chain_rows = _chain_section(opts, outcomes)
-    walking_lines, walking_rows = _walking_section(opts)
+    with StepProgress(study_steps(), "srs-drake study") as progress:
+        stretch_lines, stretch_numbers = _stretch_section(opts, progress)
+        perturb_lines, perturb_rows = _perturbation_section(opts, progress)
+        outcomes: dict = {}
+        fit_lines, fit_rows = _torque_fit_section(opts, outcomes, progress)
+        chain_lines, chain_rows = _chain_section(opts, outcomes, progress)
+        walking_lines, walking_rows = _walking_section(opts, progress)
     v = provenance.versions()
     lines = [
         "# srs-drake study report",
@@ -403,5 +416,4 @@ def run_study(opts: StudyOptions) -> Path:
                                                "walking": walking_rows,
                                                "curve_set": DEFAULT_CURVE_SET, "versions": v,
                                                "command": provenance.command_line()})
-    _progress(f"wrote {report}")
     return report

@@ -107,6 +107,14 @@ def _scale_columns(factor: float, time_too: bool = False):
     return edit
 
 
+def _offset_columns(offset: float):
+    def edit(labels, data):
+        data = data.copy()
+        data[:, 1:] += offset
+        return labels, data
+    return edit
+
+
 def _trials(w: Path) -> None:
     _trial(w, "trial_ok")
     _trial(w, "trial_no_length", remove=(LENGTH,))
@@ -115,6 +123,8 @@ def _trials(w: Path) -> None:
     _trial(w, "trial_two_id", lambda f: shutil.copy(f / "id.sto", f / "id_copy.sto"))
     _trial(w, "trial_lengths_mm", lambda f: _edit_sto(f / LENGTH, _scale_columns(1000)))
     _trial(w, "trial_arms_mm", lambda f: _edit_sto(f / ANKLE_ARMS, _scale_columns(1000)))
+    _trial(w, "trial_lengths_offset", lambda f: _edit_sto(f / LENGTH, _offset_columns(0.005)))
+    _trial(w, "trial_arms_offset", lambda f: _edit_sto(f / ANKLE_ARMS, _offset_columns(0.01)))
     _trial(w, "trial_time_ms", lambda f: _edit_sto(f / LENGTH, _scale_columns(1000, True)))
 
     def renamed_moment(f):
@@ -231,6 +241,16 @@ def _osim(w: Path) -> None:
     variant("osim_bad_range.osim", "<range>-2 0.2</range>", "<range>-2</range>")
     start = text.index("<Thelen2003Muscle")
     end = text.index("</Thelen2003Muscle>") + len("</Thelen2003Muscle>")
+    body = text.index('<Body name="shank">')
+    body_end = text.index("</Body>", body) + len("</Body>")
+    (w / "osim_two_shanks.osim").write_text(text[:body_end] + text[body:body_end]
+                                            + text[body_end:])
+    variant("osim_two_hips.osim", 'name="knee"', 'name="hip"')
+    variant("osim_two_hip_flexions.osim", 'Coordinate name="knee_angle"',
+            'Coordinate name="hip_flexion"')
+    variant("osim_ground_body.osim", '<Body name="thigh">', '<Body name="ground">')
+    (w / "osim_limit_force.osim").write_text(MINI_OSIM.format(**(values | {
+        "extra_forces": '<CoordinateLimitForce name="limit"/>'})))
     (w / "osim_two_quads.osim").write_text(text[:end] + text[start:end] + text[end:])
     (w / "osim_truncated.osim").write_text(text[: len(text) // 2])
     (w / "osim_not_opensim.osim").write_text("<?xml version='1.0'?><html><body/></html>")

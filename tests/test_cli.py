@@ -54,7 +54,14 @@ def test_bad_options_fail_clearly_and_write_nothing(tmp_path, capsys):
 def test_console_script_study(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "srs_drake.cli", "study", "--out",
                            str(tmp_path)], capture_output=True, text=True, check=True)
-    assert "[srs-drake study]" in proc.stderr
+    # Progress: counted steps with elapsed time and an estimate, every step reached, and no
+    # warning (the study's own inputs are all plausible).
+    from srs_drake.study import study_steps
+
+    total = study_steps()
+    assert f"srs-drake study: {total}/{total} steps [" in proc.stderr
+    assert "left]" in proc.stderr
+    assert "warning:" not in proc.stderr, proc.stderr
     report = (tmp_path / "report.md").read_text()
     for stem in ("stretch_a0.1", "stretch_a0.03"):
         assert f"]({stem}.png)" in report

@@ -478,6 +478,10 @@ def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):
     # The subject's model has OpenSim's lengths at the trial's poses: print rounding of the
     # files plus the interpolation from 100 Hz onto the ID grid.
     assert max(subject.values()) < 1e-5
+    # So are its moment arms (OpenSim's Muscle Analysis against MusclePaths: 1.1e-7 m).
+    from srs_drake.fit.checks import path_mismatch
+
+    assert max(path_mismatch(trial, load_model("subject01_leg3d"))[1].values()) < 1e-5
     with pytest.warns(UserWarning, match=r"differ from model leg3d's .* for \d+ of 43 muscles"):
         from srs_drake.fit.checks import check_trial_against_model
 

@@ -144,7 +144,7 @@ def test_an_interrupted_study_leaves_the_earlier_study_whole(tmp_path, capsys, m
     (out / MANIFEST).write_text(json.dumps({"files": ["report.md"]}) + "\n")
     before = _snapshot(out)
 
-    def interrupted_after_writing(opts):
+    def interrupted_after_writing(opts, progress):
         (Path(opts.out) / "stretch_a0.1.csv").write_text("time,force\n0,1\n")
         raise KeyboardInterrupt
 

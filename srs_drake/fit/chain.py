@@ -17,6 +17,7 @@ A trial's kinematics must hold the hip, knee and ankle angles
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -55,7 +56,11 @@ def chain_row(trial: Trial, direction: str, srs: bool, tendon_stiffness_scale: f
         duration=max(WINDOWS),
         activations=None if activations is None else tuple(float(a) for a in activations),
         srs_smoothing_width=FitOptions().srs_smoothing_width)
-    result = simulate_perturbation(options)
+    with warnings.catch_warnings():
+        # Fitted activations need not balance the posture; the chain measures what they do,
+        # and the row (and the report's table) gives their balance residual.
+        warnings.filterwarnings("ignore", message="the given activations leave")
+        result = simulate_perturbation(options)
     rmse = angle_rmse_deg(trial, result)
     row = {"trial": trial.label, "direction": direction, "srs": srs,
            "tendon_stiffness_scale": tendon_stiffness_scale, "activations_from": source,
@@ -63,6 +68,7 @@ def chain_row(trial: Trial, direction: str, srs: bool, tendon_stiffness_scale: f
            **{f"rmse_{j}_deg_{w}": v for j, by_w in rmse.items() for w, v in by_w.items()},
            **{f"rmse_mean_deg_{w:g}": float(np.mean([rmse[j][f"{w:g}"] for j in rmse]))
               for w in WINDOWS},
+           "max_balance_residual_Nm": result.baseline.max_residual,
            "min_tendon_force_N": float(result.tendon_force.min()),
            "curve_set": result.curve_set}
     return row, result
@@ -70,13 +76,14 @@ def chain_row(trial: Trial, direction: str, srs: bool, tendon_stiffness_scale: f
 
 def table_markdown(rows: list[dict]) -> str:
     head = ("| trial | SRS | kT | activations | angle RMSE 50 ms: ankle / knee / hip [deg] | "
-            "angle RMSE 100 ms: ankle / knee / hip [deg] | mean, 100 ms [deg] |")
-    lines = [head, "|---|---|---|---|---|---|---|"]
+            "angle RMSE 100 ms: ankle / knee / hip [deg] | mean, 100 ms [deg] | "
+            "balance residual at onset [N m] |")
+    lines = [head, "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['trial']} | {'yes' if r['srs'] else 'no'} | x{r['tendon_stiffness_scale']:g}"
             f" | {r['activations_from']} | "
             + " / ".join(f"{r[f'rmse_{j}_deg_0.05']:.3f}" for j in JOINTS) + " | "
             + " / ".join(f"{r[f'rmse_{j}_deg_0.1']:.3f}" for j in JOINTS)
-            + f" | {r['rmse_mean_deg_0.1']:.3f} |")
+            + f" | {r['rmse_mean_deg_0.1']:.3f} | {r['max_balance_residual_Nm']:.2f} |")
     return "\n".join(lines)

@@ -119,7 +119,8 @@ class FitOptions:
         if self.start is not None and not math.isfinite(self.start):
             raise SrsDrakeError(f"start must be a finite time (s), got {shown(self.start)}")
         if self.knot_interval > self.window:
-            raise SrsDrakeError("knot_interval is longer than the window")
+            raise SrsDrakeError(f"window {self.window:g} s: shorter than one collocation "
+                                f"interval ({self.knot_interval:g} s)")
 
 
 @dataclasses.dataclass

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 from functools import lru_cache
@@ -363,11 +364,12 @@ def read_activations(path: str | Path, muscles) -> np.ndarray:
     text = read_text(path, "activations file")
     lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1)
              if line.strip()]
-    if not lines or lines[0][1].replace(" ", "").lower() != "muscle,activation":
+    if not lines or [h.strip().lower() for h in next(csv.reader([lines[0][1]]))] != [
+            "muscle", "activation"]:
         raise SrsDrakeError(f"{path}: expected the header 'muscle,activation'")
     values: dict[str, float] = {}
     for number, line in lines[1:]:
-        fields = [f.strip() for f in line.split(",")]
+        fields = [f.strip() for f in next(csv.reader([line]))]
         if len(fields) != 2:
             raise SrsDrakeError(f"{path}: line {number}: expected 'muscle,activation', got "
                                 f"{len(fields)} fields")

@@ -178,6 +178,10 @@ class MuscleParameters:
 
     def replace(self, **changes) -> MuscleParameters:
         """A copy with some fields changed (scalars broadcast to all muscles)."""
+        if "names" in changes:
+            raise SrsDrakeError("MuscleParameters.replace: names label the values and cannot "
+                                "be replaced (that would relabel one muscle's values as "
+                                "another's); use select(names) or MuscleParameters.create")
         unknown = set(changes) - set(FIELD_NAMES) - {"srs_smoothing_width", "curve_set"}
         if unknown:
             raise SrsDrakeError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
@@ -220,7 +224,7 @@ def _bad(names: Sequence[str], mask: np.ndarray, field: str, rule: str, values) 
 
 
 def validate_parameters(p: MuscleParameters) -> None:
-    """Raise ``ValueError`` naming the muscle and parameter of the first bad value."""
+    """Raise ``SrsDrakeError`` naming the muscle and parameter of the first bad value."""
     rules = (
         ("max_isometric_force", lambda x: x > 0, "must be positive"),
         ("optimal_fiber_length", lambda x: x > 0, "must be positive"),

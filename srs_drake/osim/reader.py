@@ -158,6 +158,13 @@ class _Reader:
             raise self.fail(where, f"<{tag}> must be true or false, got {raw!r}")
         return raw == "true"
 
+    def check_name(self, name: str, seen, kind: str, where: str) -> None:
+        """Components are found by name: a missing or repeated one is refused."""
+        if not name.strip():
+            raise self.fail(where, f"a {kind} without a name")
+        if name in seen:
+            raise self.fail(where, f"{kind} name {name!r} is used twice")
+
     @staticmethod
     def objects(element):
         objs = element.find("objects") if element is not None else None
@@ -276,6 +283,9 @@ class _Reader:
         for element in self.objects(body_set):
             name = element.get("name", "")
             here = f"{where}/BodySet/objects/{element.tag}[{name}]"
+            self.check_name(name, bodies, "body", here)
+            if name == GROUND:
+                raise self.fail(here, f"a body named {GROUND!r} (the name of OpenSim's ground)")
             if element.tag != "Body":
                 self.unsupported(here, f"body type {element.tag}")
                 continue
@@ -325,6 +335,7 @@ class _Reader:
         for element in self.objects(joint_set):
             name = element.get("name", "")
             here = f"{where}/JointSet/objects/{element.tag}[{name}]"
+            self.check_name(name, {j.name for j in joints}, "joint", here)
             if element.tag not in SUPPORTED_JOINTS:
                 raise self.fail(here, f"joint type {element.tag} is not supported by srs-drake "
                                       f"(supported: {', '.join(SUPPORTED_JOINTS)}); leaving the "
@@ -349,6 +360,7 @@ class _Reader:
             for c in element.findall("coordinates/Coordinate"):
                 cname = c.get("name", "")
                 chere = f"{here}/coordinates/Coordinate[{cname}]"
+                self.check_name(cname, coordinates, "coordinate", chere)
                 if self.boolean(c, "prescribed", chere, False):
                     self.unsupported(chere, "a prescribed coordinate")
                 rng = self.vector(c, "range", chere, 2, default=[-math.pi, math.pi])

@@ -128,26 +128,25 @@ ACCELERATION_COLUMNS = ("acceleration", "platform_acceleration", "a")
 
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
-    """Header and numbers of a CSV or an OpenSim ``.mot``/``.sto`` file."""
-    text = read_text(path, "platform file").splitlines()
+    """Header (lower case) and numbers of a CSV or an OpenSim ``.mot``/``.sto`` file (the
+    latter read by ``srs_drake.fit.opensim_files.read_table``)."""
     if path.suffix.lower() in (".mot", ".sto"):
-        try:
-            end = next(i for i, line in enumerate(text) if line.strip().lower() == "endheader")
-        except StopIteration:
-            raise SrsDrakeError(f"{path}: no 'endheader' line (not an OpenSim .mot/.sto file)") \
-                from None
-        if end + 1 >= len(text):
-            raise SrsDrakeError(f"{path}: no column labels after 'endheader'")
-        header = text[end + 1].split()
-        rows = [line.split() for line in text[end + 2:]]
-    else:
-        lines = [(n, line) for n, line in enumerate(text, start=1)
-                 if line.strip() and not line.startswith("#")]
-        if not lines:
-            raise SrsDrakeError(f"{path}: empty file")
-        parsed = list(csv.reader(line for _, line in lines))
-        header = [h.strip() for h in parsed[0]]
-        rows = parsed[1:]
+        from srs_drake.fit.opensim_files import read_table
+
+        table = read_table(path, require_in_degrees=False)
+        header = ["time", *(label.lower() for label in table.labels)]
+        if len(set(header)) != len(header):
+            raise SrsDrakeError(f"{path}: two columns differ only in case "
+                                f"({', '.join(table.labels)})")
+        return header, np.column_stack([table.time, table.data])
+    text = read_text(path, "platform file").splitlines()
+    lines = [(n, line) for n, line in enumerate(text, start=1)
+             if line.strip() and not line.startswith("#")]
+    if not lines:
+        raise SrsDrakeError(f"{path}: empty file")
+    parsed = list(csv.reader(line for _, line in lines))
+    header = [h.strip() for h in parsed[0]]
+    rows = parsed[1:]
     lowered = [h.lower() for h in header]
     for j, name in enumerate(lowered):
         if not name:

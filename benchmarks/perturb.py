@@ -32,7 +32,7 @@ def best_of(options: PerturbationOptions, repeat: int = 3):
 
 def profile(options: PerturbationOptions) -> tuple[list[tuple[str, float]], float]:
     """Exclusive time by where the code lives, during the simulation only."""
-    from srs_drake.perturbation import simulate as sim_module
+    from srs_drake.perturbation import runner as sim_module  # where integrate is called
 
     prof = cProfile.Profile()
     original = sim_module.integrate

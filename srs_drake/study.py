@@ -46,13 +46,14 @@ class StudyOptions:
 
 def study_steps() -> int:
     """The number of progress steps of a study: stretch tests, perturbation cells, fits,
-    the example trade-off, figure-5 chain simulations and walking fits."""
+    the example trade-off, figure-5 chain simulations, the sensitivity sweep and walking
+    fits."""
     from srs_drake.fit.table import TRIALS, VARIANTS, WINDOWS
     from srs_drake.perturbation.grid import CELLS
 
     fits = len(TRIALS) * len(WINDOWS) * len(VARIANTS) * 2
     chain = len(TRIALS) * len(VARIANTS) * 2
-    return 2 + len(CELLS) + fits + 1 + chain + 2
+    return 2 + len(CELLS) + fits + 1 + chain + 1 + 2
 
 
 def _stretch_section(opts: StudyOptions, progress) -> tuple[list[str], dict]:
@@ -291,6 +292,101 @@ def _chain_figure(results: dict):
     return fig
 
 
+SENSITIVITY_GAMMAS = (0.0, 28.0, 140.0, 280.8, 560.0)
+SENSITIVITY_ACTIVATION_SCALES = (0.5, 1.0, 2.0, 3.0)
+
+
+def _sensitivity_section(opts: StudyOptions, progress) -> tuple[list[str], dict]:
+    """The SRS effect over gamma and the baseline activation level (issue 11), as a sweep
+    on a local Dask cluster."""
+    from srs_drake.sweep.design import grid
+    from srs_drake.sweep.plot import relative, sweep_figure
+    from srs_drake.sweep.run import run_sweep
+    from srs_drake.sweep.store import read_rows
+
+    progress("sensitivity sweep: SRS gamma x activation scale x direction")
+    parameters = ["srs_gamma", "activation_scale", "direction"]
+    cells = grid({"srs_gamma": list(SENSITIVITY_GAMMAS),
+                  "activation_scale": list(SENSITIVITY_ACTIVATION_SCALES),
+                  "direction": ["backward", "forward"]})
+    folder = opts.out / "sensitivity"
+    report = run_sweep(cells, parameters, folder, base={"sample_period": 2e-3},
+                       progress=False)
+    rows = read_rows(folder)
+    if report.failed:
+        bad = next(r for r in rows if r["status"] != "ok")
+        raise SrsDrakeError(f"sensitivity sweep: {report.failed} cell(s) failed, e.g. "
+                            f"{bad['error']}")
+    effect_metric = "max_abs_angle_change_deg.0.1"
+    share_metric = "srs_share_of_force_change.0.1"
+    figures = {
+        "sensitivity_angle_ratio.png": sweep_figure(rows, parameters, "srs_gamma",
+                                                    effect_metric, "activation_scale",
+                                                    relative_to="srs_gamma=0"),
+        "sensitivity_srs_share.png": sweep_figure(
+            [r for r in rows if r["srs_gamma"] > 0], parameters, "srs_gamma", share_metric,
+            "activation_scale"),
+    }
+    for name, figure in figures.items():
+        provenance.save_figure(figure, opts.out / name, dpi=110)
+    ratios = relative([r for r in rows if r["status"] == "ok"], effect_metric,
+                      "srs_gamma=0", parameters)
+
+    def ratio(gamma, scale, direction):
+        return next(r[effect_metric] for r in ratios if r["srs_gamma"] == gamma
+                    and r["activation_scale"] == scale and r["direction"] == direction)
+
+    lo = min(ratios, key=lambda r: r[effect_metric])
+    hi = max(ratios, key=lambda r: r[effect_metric])
+    shares = [r[share_metric] for r in rows if r["srs_gamma"] > 0]
+    numbers = {"cells": report.cells, "done": report.done, "workers": report.workers,
+               "wall_seconds": report.wall_seconds,
+               "angle_ratio_min": lo[effect_metric], "angle_ratio_max": hi[effect_metric],
+               "srs_share_of_force_change_min": min(shares),
+               "srs_share_of_force_change_max": max(shares)}
+
+    def at(r):
+        return (f"gamma {r['srs_gamma']:g}, activation x{r['activation_scale']:g}, "
+                f"{r['direction']}")
+
+    lines = [
+        "## Sensitivity of the SRS effect (parameter sweep)",
+        "",
+        f"{report.cells} forward simulations of 100 ms ({len(SENSITIVITY_GAMMAS)} values of "
+        f"gamma from {SENSITIVITY_GAMMAS[0]:g} to {SENSITIVITY_GAMMAS[-1]:g}, "
+        f"{len(SENSITIVITY_ACTIVATION_SCALES)} baseline activation scales from "
+        f"{SENSITIVITY_ACTIVATION_SCALES[0]:g} to {SENSITIVITY_ACTIVATION_SCALES[-1]:g} "
+        "times the least-effort activations, both directions) ran as one `srs-drake sweep` "
+        f"on {report.workers} local Dask workers in {report.wall_seconds:.1f} s "
+        f"({report.done} finished, {report.failed} failed). Each worker builds the Diagram "
+        "once and sets every cell's parameters in its Context. A scaled baseline holds the "
+        "posture with a constant generalized force for the torque the scaled muscles miss "
+        "(zero at scale 1; `srs_drake/perturbation/runner.py`). Tendon stiffness x1; the "
+        "SPEC's gamma is 0.208 x 1350 = 280.8.",
+        "",
+        "![largest joint-angle change at 100 ms relative to no SRS](sensitivity_angle_ratio.png)",
+        "",
+        "![SRS share of the force change at 100 ms](sensitivity_srs_share.png)",
+        "",
+        f"- At the SPEC's gamma and the least-effort baseline, the largest joint-angle change "
+        f"at 100 ms is {ratio(280.8, 1.0, 'backward'):.3f} (backward) and "
+        f"{ratio(280.8, 1.0, 'forward'):.3f} (forward) times its value without SRS.",
+        f"- At a tenth of that gamma (28, near the whole-muscle value of Cui et al. 2008) it "
+        f"is {ratio(28.0, 1.0, 'backward'):.3f} (backward) and "
+        f"{ratio(28.0, 1.0, 'forward'):.3f} (forward).",
+        f"- Over the whole sweep the ratio runs from {lo[effect_metric]:.3f} ({at(lo)}) to "
+        f"{hi[effect_metric]:.3f} ({at(hi)}); SRS carries {min(shares):.1%} to "
+        f"{max(shares):.1%} of the muscles' force change at 100 ms.",
+        "",
+        "Files: `sensitivity/results.parquet` and `results.csv` (one row a cell), "
+        "`sensitivity/summary.json`; redraw with `srs-drake sweep-plot DIR/sensitivity --x "
+        "srs_gamma --y activation_scale --metric max_abs_angle_change_deg.0.1 "
+        "--relative-to srs_gamma=0`.",
+        "",
+    ]
+    return lines, numbers
+
+
 WALK_START, WALK_WINDOW = 0.975, 0.05  # s: 50 ms around mid-stance of the right leg
 
 
@@ -388,6 +484,7 @@ def run_study(opts: StudyOptions) -> Path:
         outcomes: dict = {}
         fit_lines, fit_rows = _torque_fit_section(opts, outcomes, progress)
         chain_lines, chain_rows = _chain_section(opts, outcomes, progress)
+        sensitivity_lines, sensitivity_numbers = _sensitivity_section(opts, progress)
         walking_lines, walking_rows = _walking_section(opts, progress)
     v = provenance.versions()
     lines = [
@@ -404,6 +501,7 @@ def run_study(opts: StudyOptions) -> Path:
         *perturb_lines,
         *fit_lines,
         *chain_lines,
+        *sensitivity_lines,
         *walking_lines,
         f"Total wall time: {time.perf_counter() - start:.1f} s.",
         "",
@@ -413,6 +511,7 @@ def run_study(opts: StudyOptions) -> Path:
                                                "perturbation": perturb_rows,
                                                "torque_fit": fit_rows,
                                                "fit_chain": chain_rows,
+                                               "sensitivity": sensitivity_numbers,
                                                "walking": walking_rows,
                                                "curve_set": DEFAULT_CURVE_SET, "versions": v,
                                                "command": provenance.command_line()})

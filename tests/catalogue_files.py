@@ -258,6 +258,21 @@ def _osim(w: Path) -> None:
     (w / "osim_binary.osim").write_bytes(b"\x00\x01\x02\xff")
 
 
+def _sweep(w: Path) -> None:
+    """A finished two-cell sweep folder, written by the sweep's own store (no simulation):
+    the inputs of the sweep-plot cases."""
+    from srs_drake.sweep import store
+
+    folder = w / "sweep_done"
+    design = {"format": store.FORMAT, "design": {"parameters": ["srs_gamma"], "cells": [
+        {"srs_gamma": 0.0}, {"srs_gamma": 280.8}], "base": {}}}
+    store.prepare_folder(folder, design, overwrite=False)
+    store.write_rows(folder, [
+        {"srs_gamma": g, "cell": f"c{k}", "status": "ok", "error": "", "seconds": 1.0,
+         "max_abs_angle_change_deg.0.1": v}
+        for k, (g, v) in enumerate(((0.0, 2.6), (280.8, 1.3)))], ["srs_gamma"])
+
+
 def make_workspace(root: Path) -> Path:
     """Write every catalogue input under ``root`` and return it."""
     root.mkdir(parents=True, exist_ok=True)
@@ -266,6 +281,7 @@ def make_workspace(root: Path) -> Path:
     _trials(root)
     _models(root)
     _osim(root)
+    _sweep(root)
     (root / "existing_file").write_text("not a folder\n")
     earlier = root / "earlier_results"
     earlier.mkdir()

@@ -25,7 +25,7 @@ import pytest
 from catalogue_files import make_workspace
 
 CATALOGUE = Path(__file__).with_name("cli_catalogue.txt")
-COMMANDS_WITH_OUT = {"stretch", "perturb", "fit", "study", "import-osim"}
+COMMANDS_WITH_OUT = {"stretch", "perturb", "fit", "study", "import-osim", "sweep"}
 
 
 def _cases():
@@ -44,7 +44,7 @@ def workspace(tmp_path_factory) -> Path:
     return make_workspace(tmp_path_factory.mktemp("catalogue") / "w")
 
 
-COMMANDS = COMMANDS_WITH_OUT | {"model-info", "paths"}
+COMMANDS = COMMANDS_WITH_OUT | {"model-info", "paths", "sweep-plot"}
 
 
 def _command(argv: list[str]) -> str | None:
@@ -84,7 +84,7 @@ def test_the_catalogue_is_large_and_covers_every_command():
     assert set(kinds) == {"error", "warning", "api"}
     commands = {_command(shlex.split(c.values[1])) for c in CASES if c.values[0] != "api"}
     assert {"stretch", "perturb", "fit", "study", "import-osim", "model-info",
-            "paths"} <= commands
+            "paths", "sweep", "sweep-plot"} <= commands
 
 
 @pytest.mark.parametrize("kind, body, expected", CASES)

@@ -22,7 +22,8 @@ from srs_drake.perturbation.simulate import (
 
 @pytest.fixture(scope="module")
 def backward_srs():
-    return simulate_perturbation(PerturbationOptions(direction="backward", srs=True))
+    return simulate_perturbation(PerturbationOptions(direction="backward", srs=True,
+                                                     check_platform_tracking=True))
 
 
 @pytest.fixture(scope="module")

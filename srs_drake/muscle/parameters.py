@@ -187,6 +187,13 @@ class MuscleParameters:
             raise SrsDrakeError(f"MuscleParameters: unknown parameter(s) {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
 
+    def as_key(self) -> bytes:
+        """Bytes that differ exactly when two parameter sets differ (a cache key)."""
+        values = np.concatenate([np.asarray(getattr(self, f), dtype=float)
+                                 for f in FIELD_NAMES])
+        return repr((self.names, self.srs_smoothing_width, self.curve_set)).encode() + \
+            values.tobytes()
+
     def index(self, muscle: str) -> int:
         """Position of a muscle by name."""
         try:

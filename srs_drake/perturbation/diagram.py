@@ -1,12 +1,13 @@
 """The perturbed-standing Diagram (SPEC 3-4)::
 
-    platform trajectory --x, v, a--> Demux --a--> PrescribedPlatformForce --+
+    PlatformMotion --x, v, a--> Demux --a--> PrescribedPlatformForce --+
                                                         ^   ^               |
     plant state --+--------------------------------------+   |               v
                   +--> MusclePaths --lMT, vMT--> MuscleTendonUnits          Adder --> plant
     activations ----------------------------------^      |                  ^   (applied
                        moment arms --> MuscleActuation <--+ tendon force    |    generalized
                                               +-----------------------------+    force)
+    balance generalized force (zero unless a scaled baseline needs it) ----+
 
 The platform's motion is prescribed exactly: ``PrescribedPlatformForce``
 computes, from the mass matrix, bias and gravity terms and the muscle forces,
@@ -26,7 +27,7 @@ import dataclasses
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import DiagramBuilder, LeafSystem_
-from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, TrajectorySource
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.errors import SrsDrakeError
@@ -35,6 +36,7 @@ from srs_drake.muscle.system import MuscleTendonUnits
 from srs_drake.musculoskeletal.actuation import MuscleActuation
 from srs_drake.musculoskeletal.paths import MusclePaths
 from srs_drake.musculoskeletal.plant import MusculoskeletalModel, add_model
+from srs_drake.perturbation.platform_source import PlatformMotion
 from srs_drake.scratch import declare_scratch_context, scratch_context
 
 PLATFORM_JOINT = "platform_tx"
@@ -114,8 +116,9 @@ class PerturbationDiagram:
     muscles: MuscleTendonUnits
     actuation: MuscleActuation
     platform_force: PrescribedPlatformForce
-    platform_source: TrajectorySource
+    platform_source: PlatformMotion
     activation_source: ConstantVectorSource
+    balance_source: ConstantVectorSource | None = None  # constant generalized force, N m
 
     @property
     def platform_index(self) -> int:
@@ -123,9 +126,13 @@ class PerturbationDiagram:
 
 
 def build_perturbation_diagram(model_name: str, parameters: MuscleParameters | None,
-                               platform_trajectory, with_muscles: bool = True
-                               ) -> PerturbationDiagram:
+                               platform_trajectory, with_muscles: bool = True,
+                               platform_segments: int | None = None) -> PerturbationDiagram:
     """Assemble the Diagram; ``parameters`` default to the model's muscles.
+
+    The platform trajectory is a parameter of the Context (``PlatformMotion``):
+    ``platform_segments`` is the most segments it may have (default: the given one's),
+    so that one Diagram can run other trajectories.
 
     ``with_muscles=False`` leaves the muscles out (the plant with only the
     prescribed platform force: for energy checks); ``paths``, ``muscles`` and
@@ -148,10 +155,12 @@ def build_perturbation_diagram(model_name: str, parameters: MuscleParameters | N
         "prescribed_platform_force",
         PrescribedPlatformForce(plant, model.velocity_index(PLATFORM_JOINT)))
     source = builder.AddNamedSystem("platform_trajectory",
-                                    TrajectorySource(platform_trajectory, 2))
+                                    PlatformMotion(platform_trajectory, platform_segments))
     split = builder.AddNamedSystem("platform_x_v_a", Demultiplexer([1, 1, 1]))
     activation = builder.AddNamedSystem("activations", ConstantVectorSource(np.zeros(n)))
-    total = builder.AddNamedSystem("applied_forces", Adder(2, nv))
+    balance = builder.AddNamedSystem("balance_generalized_force",
+                                     ConstantVectorSource(np.zeros(nv)))
+    total = builder.AddNamedSystem("applied_forces", Adder(3, nv))
 
     state = plant.get_state_output_port()
     builder.Connect(state, paths.GetInputPort("plant_state"))
@@ -163,16 +172,23 @@ def build_perturbation_diagram(model_name: str, parameters: MuscleParameters | N
     builder.Connect(source.get_output_port(), split.get_input_port())
     builder.Connect(split.get_output_port(2), platform_force.GetInputPort("platform_acceleration"))
     builder.Connect(state, platform_force.GetInputPort("plant_state"))
-    builder.Connect(actuation.GetOutputPort("generalized_force"),
-                    platform_force.GetInputPort("applied_generalized_force"))
     builder.Connect(actuation.GetOutputPort("generalized_force"), total.get_input_port(0))
     builder.Connect(platform_force.GetOutputPort("platform_generalized_force"),
                     total.get_input_port(1))
+    builder.Connect(balance.get_output_port(), total.get_input_port(2))
+    # The balance force acts on the body like the muscles do, so the platform's prescribed
+    # acceleration accounts for it too.
+    muscles_and_balance = builder.AddNamedSystem("muscle_and_balance_forces", Adder(2, nv))
+    builder.Connect(actuation.GetOutputPort("generalized_force"),
+                    muscles_and_balance.get_input_port(0))
+    builder.Connect(balance.get_output_port(), muscles_and_balance.get_input_port(1))
+    builder.Connect(muscles_and_balance.get_output_port(),
+                    platform_force.GetInputPort("applied_generalized_force"))
     builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
     diagram = builder.Build()
     diagram.set_name("perturbed_standing")
     return PerturbationDiagram(diagram, model, plant, paths, muscles, actuation, platform_force,
-                               source, activation)
+                               source, activation, balance)
 
 
 def _build_without_muscles(builder, model, platform_trajectory) -> PerturbationDiagram:
@@ -181,8 +197,7 @@ def _build_without_muscles(builder, model, platform_trajectory) -> PerturbationD
     platform_force = builder.AddNamedSystem(
         "prescribed_platform_force",
         PrescribedPlatformForce(plant, model.velocity_index(PLATFORM_JOINT)))
-    source = builder.AddNamedSystem("platform_trajectory",
-                                    TrajectorySource(platform_trajectory, 2))
+    source = builder.AddNamedSystem("platform_trajectory", PlatformMotion(platform_trajectory))
     split = builder.AddNamedSystem("platform_x_v_a", Demultiplexer([1, 1, 1]))
     no_force = builder.AddNamedSystem("no_muscle_force", ConstantVectorSource(np.zeros(nv)))
     builder.Connect(source.get_output_port(), split.get_input_port())

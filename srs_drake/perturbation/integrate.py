@@ -60,20 +60,22 @@ class Integration:
 
 
 def integrate(diagram, context, duration: float, grid: np.ndarray, scheme: str = RADAU5,
-              accuracy: float = 1e-3, max_step: float = 1e-2) -> Integration:
+              accuracy: float = 1e-3, max_step: float = 1e-2, scratch=None) -> Integration:
     """Integrate from ``context`` (its time and state at onset) to ``duration`` and return
-    the states at the times of ``grid`` (module doc). ``context`` is left at the end."""
+    the states at the times of ``grid`` (module doc). ``context`` is left at the end.
+    ``scratch``: a Context of ``diagram`` to evaluate derivatives in (made if None)."""
     if scheme == RADAU5:
-        return _integrate_radau5(diagram, context, duration, grid, accuracy, max_step)
+        return _integrate_radau5(diagram, context, duration, grid, accuracy, max_step, scratch)
     return _integrate_drake(diagram, context, duration, grid, scheme, accuracy, max_step)
 
 
-def _integrate_radau5(diagram, context, duration, grid, accuracy, max_step) -> Integration:
+def _integrate_radau5(diagram, context, duration, grid, accuracy, max_step,
+                      scratch=None) -> Integration:
     from scipy.integrate import solve_ivp
 
     t0 = context.get_time()
     x0 = context.get_continuous_state_vector().CopyToVector()
-    eval_context = diagram.CreateDefaultContext()
+    eval_context = scratch if scratch is not None else diagram.CreateDefaultContext()
     eval_context.SetTimeStateAndParametersFrom(context)
 
     def rhs(t, x):

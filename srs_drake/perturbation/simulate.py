@@ -32,15 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from srs_drake.errors import SrsDrakeError, shown
-from srs_drake.muscle import mechanics
-from srs_drake.muscle.equilibrium import equilibrate
 from srs_drake.muscle.parameters import MuscleParameters
-from srs_drake.muscle.validation import check_no_push
 from srs_drake.musculoskeletal.model_files import load_model_description
 from srs_drake.musculoskeletal.posture import ankle_axis_point
-from srs_drake.perturbation.baseline import BaselineActivations, solve_baseline_activations
-from srs_drake.perturbation.diagram import PLATFORM_JOINT, build_perturbation_diagram
-from srs_drake.perturbation.integrate import RADAU5, integrate
+from srs_drake.perturbation.baseline import BaselineActivations
+from srs_drake.perturbation.integrate import RADAU5
 from srs_drake.perturbation.platform import (
     DIRECTIONS,
     RampAndHold,
@@ -77,16 +73,39 @@ class PerturbationOptions:
     sample_period: float = 1e-3
     srs_smoothing_width: float = 0.0
     curve_set: str | None = None  # None: the model's (degroote2016 for the built-in models)
+    srs_gamma: float | None = None  # None: the model's (SPEC 2.2: 280)
+    srs_delta: float | None = None  # None: the model's (SPEC 2.2: 5.7e-3)
+    activation_scale: float = 1.0  # x the least-effort baseline (module doc)
+    excursion: float | None = None  # m; None: RampAndHold's (SPEC 4)
+    peak_velocity: float | None = None  # m/s
+    peak_acceleration: float | None = None  # m/s^2
+    check_platform_tracking: bool = False  # also the platform's simulated acceleration
 
     def __post_init__(self) -> None:
         if self.direction not in DIRECTIONS:
             raise SrsDrakeError(f"unknown direction {self.direction!r}; use 'forward' or "
                                 "'backward'")
         for name in ("duration", "tendon_stiffness_scale", "integrator_accuracy", "max_step",
-                     "sample_period"):
+                     "sample_period", "activation_scale"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise SrsDrakeError(f"{name} must be positive, got {shown(value)}")
+        for name in ("srs_delta", "excursion", "peak_velocity", "peak_acceleration"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise SrsDrakeError(f"{name} must be positive, got {shown(value)}")
+        if self.srs_gamma is not None and not (math.isfinite(self.srs_gamma)
+                                               and self.srs_gamma >= 0):
+            raise SrsDrakeError(f"srs_gamma must be non-negative (0 switches SRS off), got "
+                                f"{shown(self.srs_gamma)}")
+        if self.activations is not None and self.activation_scale != 1.0:
+            raise SrsDrakeError("activation_scale scales the least-effort baseline; it cannot "
+                                "be combined with given activations")
+        design = (self.excursion, self.peak_velocity, self.peak_acceleration)
+        if self.platform != "ramp" and any(v is not None for v in design):
+            raise SrsDrakeError("excursion, peak_velocity and peak_acceleration shape the "
+                                "designed ramp; they cannot be combined with platform "
+                                f"{self.platform!r}")
         if self.duration > MAX_DURATION:
             raise SrsDrakeError(f"duration {self.duration:g} s: at most {MAX_DURATION:g} s (the "
                                 "model has no feedback control and falls within about a second; "
@@ -108,7 +127,7 @@ class PerturbationResult:
     torques: dict[str, np.ndarray]  # muscle torque, N m
     generalized_muscle_forces: np.ndarray  # (T, nv)
     platform: dict[str, np.ndarray]  # position, velocity, acceleration
-    platform_acceleration_simulated: np.ndarray
+    platform_acceleration_simulated: np.ndarray | None  # check_platform_tracking only
     cop_anterior_of_ankle: np.ndarray  # m
     muscle_names: tuple[str, ...]
     tendon_force: np.ndarray  # (T, N), N
@@ -125,6 +144,7 @@ class PerturbationResult:
     steps: int
     integrator: dict
     curve_set: str
+    balance_generalized_force: dict = dataclasses.field(default_factory=dict)  # N m
 
     def index_at(self, t: float) -> int:
         return int(np.argmin(np.abs(self.time - t)))
@@ -140,14 +160,27 @@ class PerturbationResult:
 
 def muscle_parameters_for(model: str, options: PerturbationOptions) -> MuscleParameters:
     """The model's muscles in the variant ``options`` asks for."""
-    return load_model_description(model).muscle_parameters.variant(
+    p = load_model_description(model).muscle_parameters
+    changes = {name: getattr(options, name) for name in ("srs_gamma", "srs_delta")
+               if getattr(options, name) is not None}
+    if changes:
+        p = p.replace(**changes)
+    return p.variant(
         srs=options.srs, tendon_stiffness_scale=options.tendon_stiffness_scale,
         srs_smoothing_width=options.srs_smoothing_width, curve_set=options.curve_set)
 
 
+def ramp_design(options: PerturbationOptions) -> RampAndHold:
+    """The designed ramp-and-hold of ``options`` (SPEC 4's numbers unless overridden)."""
+    design = {name: getattr(options, name) for name in ("excursion", "peak_velocity",
+                                                        "peak_acceleration")
+              if getattr(options, name) is not None}
+    return RampAndHold(direction=options.direction, **design)
+
+
 def _platform_trajectory(options: PerturbationOptions):
     if options.platform == "ramp":
-        return RampAndHold(direction=options.direction).trajectory(options.duration)
+        return ramp_design(options).trajectory(options.duration)
     if options.platform == "none":
         return stationary_platform(max(options.duration, 1.0))
     traj = load_platform_trajectory(Path(options.platform))
@@ -190,25 +223,6 @@ def posture_geometry(setup, posture):
             plant.CalcGravityGeneralizedForces(plant_context), q)
 
 
-def ankle_stiffness(params: MuscleParameters, activations, setup, posture) -> float:
-    """Static ankle stiffness ``-d tau_ankle / d theta`` [N m/rad] for a 0.1 deg dorsiflexion
-    with activations held: each muscle goes to a new static equilibrium with its SRS
-    reference kept at the posture (``capture_reference=False``)."""
-    lMT0, R0, _, _ = posture_geometry(setup, posture)
-    p = params
-    F0 = mechanics.static_equilibrium(lMT0, activations, p)
-    lM0 = mechanics.geometry(F0, lMT0, p).fiber_length
-    held = p.replace(srs_reference_fiber_length=lM0, onset_activation=activations)
-    rotated = dict(posture)
-    rotated[JOINTS["ankle"]] = posture[JOINTS["ankle"]] + STIFFNESS_ROTATION
-    lMT1, R1, _, _ = posture_geometry(setup, rotated)
-    F1 = mechanics.static_equilibrium(lMT1, activations, held, capture_reference=False)
-    k = setup.model.velocity_index(JOINTS["ankle"])
-    tau0 = R0[:, k] @ (p.max_isometric_force * F0)
-    tau1 = R1[:, k] @ (p.max_isometric_force * F1)
-    return -(tau1 - tau0) / STIFFNESS_ROTATION
-
-
 def mgh_above_ankle(setup, posture) -> float:
     """Weight of the body above the ankle times its COM height above the ankle axis."""
     model, plant = setup.model, setup.plant
@@ -228,65 +242,26 @@ def mgh_above_ankle(setup, posture) -> float:
 
 
 def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
-    """One forward simulation (module doc). ``CompressiveForceError`` if any muscle's
-    tendon force is negative at any sample (a muscle never pushes)."""
-    total_start = time.perf_counter()
-    params = muscle_parameters_for(options.model, options)
-    setup = build_perturbation_diagram(options.model, params, _platform_trajectory(options))
-    model, plant, diagram = setup.model, setup.plant, setup.diagram
-    posture_info = model.description.meta.get("standing_posture")
-    if not posture_info:
-        raise SrsDrakeError(f"model {model.name} has no standing posture in its model.json")
-    posture = dict(posture_info["coordinates_rad"])
-    lMT, R, tau_g, q0 = posture_geometry(setup, posture)
-    balanced = [c for c in model.free_coordinates() if c != PLATFORM_JOINT]
-    cols = [model.velocity_index(c) for c in balanced]
-    if options.activations is not None:
-        act = np.asarray(options.activations, dtype=float)
-        if act.shape != (params.size,):
-            raise SrsDrakeError(f"activations: expected {params.size} values, one per muscle "
-                                f"({', '.join(params.names)}), got {act.shape}")
-        F = mechanics.static_equilibrium(lMT, act, params, names=params.names)
-        baseline = BaselineActivations(act, F, params.max_isometric_force * F, tuple(balanced),
-                                       R[:, cols].T @ (params.max_isometric_force * F),
-                                       tau_g[cols], "given", "given")
-        warn_if_out_of_balance(baseline, model.name)
-    else:
-        baseline = solve_baseline_activations(params, lMT, R[:, cols], tau_g[cols],
-                                              tuple(balanced))
-    context = diagram.CreateDefaultContext()
-    setup.activation_source.get_mutable_source_value(
-        setup.activation_source.GetMyMutableContextFromRoot(context)).set_value(
-        baseline.activations)
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
-    muscle_context = setup.muscles.GetMyMutableContextFromRoot(context)
-    equilibrate(setup.muscles, muscle_context, activation=baseline.activations,
-                mtu_length=lMT)
-    n = int(round(options.duration / options.sample_period))
-    grid = np.unique(np.concatenate([np.linspace(0.0, options.duration, n + 1),
-                                     [t for t in REPORT_TIMES if t <= options.duration]]))
-    run = integrate(diagram, context, options.duration, grid, options.integrator,
-                    options.integrator_accuracy, options.max_step)
-    result = _post_process(setup, context, options, baseline, posture, params, run.times,
-                           run.states)
-    result.integrator = run.report
-    check_no_push(result.tendon_force, params.names, f"perturbation ({options.label()})",
-                  result.time)
-    result.integration_seconds = run.seconds
-    result.steps = run.steps
-    result.ankle_stiffness_nm_per_rad = ankle_stiffness(params, baseline.activations, setup,
-                                                        posture)
-    result.mgh = mgh_above_ankle(setup, posture)
-    result.ankle_stiffness_mgh = result.ankle_stiffness_nm_per_rad / result.mgh
-    result.total_seconds = time.perf_counter() - total_start
+    """One forward simulation (module doc), by a fresh ``PerturbationRunner``.
+    ``CompressiveForceError`` if any muscle's tendon force is negative at any sample (a
+    muscle never pushes)."""
+    from srs_drake.perturbation.runner import RAMP_SEGMENTS, PerturbationRunner
+
+    start = time.perf_counter()
+    segments = _platform_trajectory(options).get_number_of_segments()  # bad files first
+    runner = PerturbationRunner(options.model, platform_segments=max(segments, RAMP_SEGMENTS))
+    result = runner.run(options)
+    result.total_seconds = time.perf_counter() - start  # the Diagram's build included
     return result
 
 
 def _post_process(setup, context, options, baseline, posture, params, t,
-                  Xall) -> PerturbationResult:
-    """Evaluate the Diagram at each sampled state: torques, COP, muscle force components."""
+                  Xall, eval_context=None) -> PerturbationResult:
+    """Evaluate the Diagram at each sampled state: torques, COP, muscle force components
+    (in ``eval_context``, a scratch Context of the Diagram, if given)."""
     model, plant, diagram = setup.model, setup.plant, setup.diagram
-    eval_context = diagram.CreateDefaultContext()
+    if eval_context is None:
+        eval_context = diagram.CreateDefaultContext()
     eval_context.SetTimeStateAndParametersFrom(context)
     plant_ctx = plant.GetMyMutableContextFromRoot(eval_context)
     muscle_ctx = setup.muscles.GetMyMutableContextFromRoot(eval_context)
@@ -297,7 +272,7 @@ def _post_process(setup, context, options, baseline, posture, params, t,
     n_t, n = t.size, params.size
     torque = np.zeros((n_t, plant.num_velocities()))
     cop = np.zeros(n_t)
-    accel_sim = np.zeros(n_t)
+    accel_sim = np.zeros(n_t) if options.check_platform_tracking else None
     comps = {k: np.zeros((n_t, n)) for k in ("tendon", "srs", "active", "passive")}
     traj = setup.platform_source
     plat = {"position": np.zeros(n_t), "velocity": np.zeros(n_t), "acceleration": np.zeros(n_t)}
@@ -324,7 +299,8 @@ def _post_process(setup, context, options, baseline, posture, params, t,
         # Point on the platform surface (z = origin z) where the sagittal moment vanishes.
         cop_x = origin[0] - m_W[1] / f_W[2]
         cop[k] = cop_x - ankle_axis_point(model, plant_ctx)[0]
-        accel_sim[k] = plant.EvalTimeDerivatives(plant_ctx).CopyToVector()[nq + p_index]
+        if accel_sim is not None:  # a whole derivative evaluation per sample: opt-in
+            accel_sim[k] = plant.EvalTimeDerivatives(plant_ctx).CopyToVector()[nq + p_index]
         value = traj.get_output_port().Eval(traj.GetMyContextFromRoot(eval_context))
         plat["position"][k], plat["velocity"][k], plat["acceleration"][k] = value
     coords = {short: name for short, name in JOINTS.items()}
@@ -416,6 +392,7 @@ def summarize(result: PerturbationResult) -> dict:
                             "snopt": None if result.baseline.snopt is None
                             else result.baseline.snopt.as_dict(),
                             "max_torque_residual_Nm": result.baseline.max_residual},
+        "balance_generalized_force_Nm": result.balance_generalized_force,
         "posture_deg": {c: math.degrees(v) for c, v in result.posture.items()},
         "min_tendon_force_N": dict(zip(result.muscle_names,
                                        result.tendon_force.min(axis=0).tolist())),

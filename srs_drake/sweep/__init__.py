@@ -1,0 +1,1 @@
+"""Parameter sweeps of the perturbation on Dask (issue 11)."""

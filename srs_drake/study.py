@@ -3,8 +3,10 @@
 The stretch test (SPEC section 6) at activation 0.1 and at a low activation,
 the forward perturbation grid of the standing model (SPEC 4), the torque-fit
 comparison of the activation problem (SPEC 5) on synthetic and OpenSim-made
-trials, and the chain of the paper's figure 5 (fitted activations -> forward
-simulation -> joint-angle RMSE against the trial's kinematics). Each analysis
+trials, the chain of the paper's figure 5 (fitted activations -> forward
+simulation -> joint-angle RMSE against the trial's kinematics), a sensitivity
+sweep of the SRS effect over gamma and the baseline activation level (on a
+local Dask cluster), and a fit of real walking data. Each analysis
 writes its own files into the output folder; the report ``report.md`` embeds
 their figures and key numbers, and every sentence that draws a conclusion is
 computed from those numbers. Progress goes to stderr.

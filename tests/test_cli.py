@@ -63,6 +63,12 @@ def test_console_script_study(tmp_path):
     assert "left]" in proc.stderr
     assert "warning:" not in proc.stderr, proc.stderr
     report = (tmp_path / "report.md").read_text()
+    # The sensitivity sweep: 40 cells on the local cluster, its figures and files.
+    assert "## Sensitivity of the SRS effect (parameter sweep)" in report
+    assert "40 forward simulations of 100 ms" in report and "(40 finished, 0 failed)" in report
+    for name in ("sensitivity_angle_ratio.png", "sensitivity_srs_share.png",
+                 "sensitivity/results.parquet", "sensitivity/results.csv"):
+        assert (tmp_path / name).is_file(), name
     for stem in ("stretch_a0.1", "stretch_a0.03"):
         assert f"]({stem}.png)" in report
         assert (tmp_path / f"{stem}.png").exists()

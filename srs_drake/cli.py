@@ -306,6 +306,7 @@ def _run_import_osim(args) -> int:
     )
     spec = build_spec(osim, options)
     paths = write_model_directory(spec, osim, args.out, f"srs-drake import-osim {args.file.name}")
+    _check_loads(args.out, args.file.name)
     print(f"wrote {_names(args, paths.values())}: {len(spec.links)} links, "
           f"{sum(j.coordinate is not None for j in spec.joints)} degrees of freedom, "
           f"{len(spec.muscles)} muscles")
@@ -317,6 +318,34 @@ def _run_import_osim(args) -> int:
               f"{fit.max_error_in_fit_range * 1e3:.2f} mm over the fit range "
               "(muscle geometry exact)")
     return 0
+
+
+def _check_loads(folder: Path, source: str) -> None:
+    """Load the staged model folder as a user would (Drake's parser, the plant, the muscle
+    paths): a folder that does not load is never moved into place."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from srs_drake.musculoskeletal.paths import MusclePaths
+    from srs_drake.musculoskeletal.plant import load_model
+
+    def first_line(err) -> str:
+        return (str(err).strip().splitlines() or [type(err).__name__])[0].replace(
+            str(folder), "DIR")
+
+    try:
+        plant = MultibodyPlant(0.0)
+        Parser(plant).AddModels(str(folder / "model.sdf"))
+        plant.Finalize()
+    except RuntimeError as err:
+        raise SrsDrakeError(f"{source}: Drake refuses the model made from it "
+                            f"({first_line(err)}); nothing was written") from None
+    try:
+        model = load_model(folder)
+        MusclePaths(model.plant, model.description)
+    except SrsDrakeError as err:
+        raise SrsDrakeError(f"{source}: the model made from it does not load "
+                            f"({first_line(err)}); nothing was written") from None
 
 
 def _add_model_info(sub) -> None:

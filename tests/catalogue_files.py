@@ -232,6 +232,9 @@ def _osim(w: Path) -> None:
     variant("osim_pennation.osim", "<pennation_angle_at_optimal>0.05",
             "<pennation_angle_at_optimal>2")
     variant("osim_nan_mass.osim", "<mass>8</mass>", "<mass>nan</mass>")
+    variant("osim_bad_inertia.osim", "<inertia>0.04 0.005 0.04 0 0 0</inertia>",
+            "<inertia>-1 0.005 0.04 0 0 0</inertia>")
+    variant("osim_huge_mass.osim", "<mass>3</mass>", "<mass>1e300</mass>")
     variant("osim_text_mass.osim", "<mass>8</mass>", "<mass>heavy</mass>")
     (w / "osim_made_up_class.osim").write_text(text.replace("Thelen2003Muscle",
                                                             "Made2099UpMuscle"))

@@ -158,6 +158,18 @@ class _Reader:
             raise self.fail(where, f"<{tag}> must be true or false, got {raw!r}")
         return raw == "true"
 
+    def check_inertia(self, values: np.ndarray, where: str) -> None:
+        """OpenSim's ``Ixx Iyy Izz Ixy Ixz Iyz`` about the mass center must be a physical
+        inertia: principal moments >= 0, each at most the sum of the other two."""
+        xx, yy, zz, xy, xz, yz = values
+        moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+        scale = max(float(np.abs(moments).max()), 1e-300)
+        tol = 1e-9 * scale
+        if moments.min() < -tol or 2 * moments.max() > moments.sum() + tol:
+            raise self.fail(where, f"<inertia> {' '.join(f'{v:g}' for v in values)} is not "
+                                   "a physical inertia (principal moments must be >= 0, each "
+                                   "at most the sum of the other two)")
+
     def check_name(self, name: str, seen, kind: str, where: str) -> None:
         """Components are found by name: a missing or repeated one is refused."""
         if not name.strip():
@@ -299,11 +311,13 @@ class _Reader:
             mass = self.number(element, "mass", here)
             if mass < 0:
                 raise self.fail(here, f"negative mass {mass}")
+            inertia = self.vector(element, "inertia", here, 6, default=[0] * 6)
+            self.check_inertia(inertia, here)
             bodies[name] = Body(
                 name=name,
                 mass=mass,
                 mass_center=self.vector(element, "mass_center", here, 3, default=[0, 0, 0]),
-                inertia=self.vector(element, "inertia", here, 6, default=[0] * 6),
+                inertia=inertia,
             )
         return bodies
 

@@ -5,7 +5,7 @@
    forward) one after another in this process: the wall time of each warm cell
    (``run``: parameters set in the Context, baseline, equilibrium, integration,
    post-processing, stiffness) against its integration seconds (solve_ivp only),
-   at the sweep's sampling (2 ms) and at ``perturb``'s (1 ms). Baseline in the same
+   at the sweep's sampling (5 ms) and at ``perturb``'s (1 ms). Baseline in the same
    process: ``simulate_perturbation`` per cell (a new Diagram each time).
    Target: warm wall <= 1.3 x integration.
 2. Throughput. ``run_sweep`` of the same cells on a local Dask cluster of 1 and of 2
@@ -24,6 +24,7 @@ from pathlib import Path
 
 from srs_drake.perturbation.runner import PerturbationRunner
 from srs_drake.perturbation.simulate import PerturbationOptions, simulate_perturbation
+from srs_drake.sweep.cells import SAMPLE_PERIOD
 from srs_drake.sweep.design import grid
 from srs_drake.sweep.run import run_sweep
 
@@ -63,7 +64,8 @@ def throughput(workers: int, repeat_cells: int = 2) -> dict:
              for k in (1.0, 1.5, 2.0)[:repeat_cells + 1]]
     with tempfile.TemporaryDirectory() as folder:
         run_sweep(cells, ["srs_gamma", "direction", "tendon_stiffness_scale"],
-                  Path(folder) / "sweep", base={"sample_period": 2e-3}, workers=workers,
+                  Path(folder) / "sweep", base={"sample_period": SAMPLE_PERIOD},
+                  workers=workers,
                   progress=False)
         import json
 
@@ -72,13 +74,14 @@ def throughput(workers: int, repeat_cells: int = 2) -> dict:
 
 
 def main() -> None:
-    ratio2, wall2, integ2 = warm_ratios(2e-3)
+    ratio2, wall2, integ2 = warm_ratios(SAMPLE_PERIOD)
     ratio1, wall1, integ1 = warm_ratios(1e-3)
     fresh, fresh_wall = fresh_ratio()
     print("per-cell cost (standing2d, 100 ms, median of 8 cells: gamma 0-560, both "
           "directions)")
-    print(f"  warm runner, 2 ms sampling (sweep default): wall {wall2:.3f} s, integration "
-          f"{integ2:.3f} s, wall/integration {ratio2:.2f} (target <= {OVERHEAD_TARGET})"
+    print(f"  warm runner, {SAMPLE_PERIOD * 1e3:g} ms sampling (sweep default): wall "
+          f"{wall2:.3f} s, integration {integ2:.3f} s, wall/integration {ratio2:.2f} "
+          f"(target <= {OVERHEAD_TARGET})"
           f" {'OK' if ratio2 <= OVERHEAD_TARGET else 'MISSED'}")
     print(f"  warm runner, 1 ms sampling (perturb's): wall {wall1:.3f} s, integration "
           f"{integ1:.3f} s, wall/integration {ratio1:.2f}")

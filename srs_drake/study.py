@@ -312,7 +312,9 @@ def _sensitivity_section(opts: StudyOptions, progress) -> tuple[list[str], dict]
                   "activation_scale": list(SENSITIVITY_ACTIVATION_SCALES),
                   "direction": ["backward", "forward"]})
     folder = opts.out / "sensitivity"
-    report = run_sweep(cells, parameters, folder, base={"sample_period": 2e-3},
+    from srs_drake.sweep.cells import SAMPLE_PERIOD
+
+    report = run_sweep(cells, parameters, folder, base={"sample_period": SAMPLE_PERIOD},
                        progress=False)
     rows = read_rows(folder)
     if report.failed:

@@ -172,10 +172,10 @@ FLOORS = {"angle_change_deg": 0.002, "max_abs_angle_change_deg": 0.002,
 def test_the_default_accuracy_is_converged_for_every_measure(cell):
     """Every measure of a row at the default accuracy (1e-3) is within 0.5 % of a tight
     run (1e-7) or within its floor (0.002 deg for angles)."""
-    from srs_drake.sweep.cells import CellRunner
+    from srs_drake.sweep.cells import SAMPLE_PERIOD, CellRunner
 
-    default = CellRunner({"sample_period": 2e-3}).run(cell)
-    tight = CellRunner({"sample_period": 2e-3, "integrator_accuracy": 1e-7}).run(cell)
+    default = CellRunner({"sample_period": SAMPLE_PERIOD}).run(cell)
+    tight = CellRunner({"sample_period": SAMPLE_PERIOD, "integrator_accuracy": 1e-7}).run(cell)
     assert default["status"] == tight["status"] == "ok"
     checked = 0
     for key, value in default.items():

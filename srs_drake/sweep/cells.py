@@ -15,6 +15,14 @@ import time
 
 from srs_drake.sweep.design import cell_id
 
+SAMPLE_PERIOD = 5e-3
+"""s: a sweep cell's response is sampled for its measures every 5 ms (``perturb``: 1 ms).
+The angle and torque changes and force shares at 50 and 100 ms are evaluated at those
+times whatever the sampling (the integrator's steps do not depend on it); the COP range
+and the minimum tendon force are taken over the samples. The post-processing of each
+sample costs about as much as a derivative evaluation, so 1 ms sampling would add about
+60 % to a cell's integration time, 5 ms about 15 % (benchmarks/sweep.py)."""
+
 MEASURE_GROUPS = ("angle_change_deg", "torque_change_Nm", "cop_anterior_m",
                   "srs_share_of_force", "srs_share_of_force_change",
                   "contractile_share_of_force", "contractile_share_of_force_change",

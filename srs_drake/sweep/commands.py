@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from srs_drake.errors import SrsDrakeError
+from srs_drake.sweep.cells import SAMPLE_PERIOD
 
 
 def add_sweep_commands(sub) -> None:
@@ -32,9 +33,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--duration", type=float, default=0.1, metavar="SECONDS",
                    help="simulated time of every cell (default 0.1 s)")
     p.add_argument("--no-srs", action="store_true", help="plain Hill muscles in every cell")
-    p.add_argument("--sample-period", type=float, default=2e-3, metavar="SECONDS",
+    p.add_argument("--sample-period", type=float, default=SAMPLE_PERIOD, metavar="SECONDS",
                    help="the sampling of each cell's response for its measures (default "
-                   "2 ms; perturb samples every 1 ms; the angle changes at 50 and 100 ms do "
+                   "5 ms; perturb samples every 1 ms; the angle changes at 50 and 100 ms do "
                    "not depend on it)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N",

@@ -269,7 +269,7 @@ def _sweep(w: Path) -> None:
     folder = w / "sweep_done"
     design = {"format": store.FORMAT, "design": {"parameters": ["srs_gamma"], "cells": [
         {"srs_gamma": 0.0}, {"srs_gamma": 280.8}], "base": {}}}
-    store.prepare_folder(folder, design, overwrite=False)
+    store.prepare_folder(folder, design, "new")
     store.write_rows(folder, [
         {"srs_gamma": g, "cell": f"c{k}", "status": "ok", "error": "", "seconds": 1.0,
          "max_abs_angle_change_deg.0.1": v}

@@ -88,9 +88,11 @@ def _client(workers: int | None, scheduler: str | None):
 
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
-        except (OSError, TimeoutError) as err:
-            raise SrsDrakeError(f"--scheduler {scheduler}: cannot connect ({err})") from None
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError, TypeError) as err:
+            detail = (str(err).strip().splitlines() or [""])[0]
+            raise SrsDrakeError(f"--scheduler {scheduler}: cannot connect "
+                                f"({type(err).__name__}: {detail})") from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=40)
@@ -114,8 +116,8 @@ def run_sweep(cells: list[dict], parameters: list[str], out: Path, base: dict | 
               "design": {"parameters": parameters, "cells": cells, "base": base},
               "srs_drake_version": __version__, "versions": provenance.versions(),
               "command": provenance.command_line()}
-    resumed_run = store.prepare_folder(out, design, overwrite)
-    earlier = {r["cell"]: r for r in store.read_rows(out)} if resumed_run else {}
+    mode = store.inspect_folder(out, design, overwrite)  # nothing written yet
+    earlier = {r["cell"]: r for r in store.read_rows(out)} if mode == "resume" else {}
     keep = {k: r for k, r in earlier.items()
             if k in ids and (r["status"] == "ok" or not retry_failed)}
     todo = [c for c, i in zip(cells, ids) if i not in keep]
@@ -144,12 +146,18 @@ def run_sweep(cells: list[dict], parameters: list[str], out: Path, base: dict | 
                 "workers": n_workers, "scheduler": address, "base_options": base,
                 "versions": provenance.versions(), "command": provenance.command_line()}
 
+    if todo:  # connected first: a cluster that cannot start leaves --out as it was
+        client, cluster = _client(workers, scheduler)
     try:
+        store.prepare_folder(out, design, mode)
         if todo:
-            client, cluster = _client(workers, scheduler)
             n_workers = len(client.scheduler_info()["workers"])
             if n_workers == 0:
-                client.wait_for_workers(1, timeout=60)
+                try:
+                    client.wait_for_workers(1, timeout=60)
+                except TimeoutError:
+                    raise SrsDrakeError(f"--scheduler {address}: no worker joined within "
+                                        "60 s") from None
                 n_workers = len(client.scheduler_info()["workers"])
             client.register_plugin(CellWorkerPlugin(base), name=PLUGIN)
             ready = time.perf_counter()

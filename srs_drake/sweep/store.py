@@ -33,32 +33,41 @@ def _atomic(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
-def prepare_folder(out: Path, design: dict, overwrite: bool) -> bool:
-    """Make ``out`` ready for ``design``; True when it resumes an earlier run of it."""
+def inspect_folder(out: Path, design: dict, overwrite: bool) -> str:
+    """What ``out`` is for ``design``, without writing: ``"new"``, ``"resume"`` (an earlier
+    run of the same design) or ``"replace"`` (another design, with ``overwrite``)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SrsDrakeError(f"--out {out}: exists and is not a folder")
+    if not (out.is_dir() and any(out.iterdir())):
+        return "new"
     marker = out / DESIGN
-    if out.is_dir() and any(out.iterdir()):
-        if not marker.is_file():
-            raise SrsDrakeError(f"--out {out}: a folder that holds other files (no {DESIGN}); "
-                                "choose an empty or new folder")
-        try:
-            earlier = json.loads(marker.read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            raise SrsDrakeError(f"--out {out}: {DESIGN} cannot be read ({err})") from None
-        if earlier.get("design") == design["design"] and not overwrite:
-            return True
-        if not overwrite:
-            raise SrsDrakeError(f"--out {out}: holds a sweep of another design; pass "
-                                "--overwrite to replace it, or choose another folder")
-        shutil.rmtree(out)
+    if not marker.is_file():
+        raise SrsDrakeError(f"--out {out}: a folder that holds other files (no {DESIGN}); "
+                            "choose an empty or new folder")
     try:
+        earlier = json.loads(marker.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise SrsDrakeError(f"--out {out}: {DESIGN} cannot be read ({err})") from None
+    if overwrite:
+        return "replace"
+    if isinstance(earlier, dict) and earlier.get("design") == design["design"]:
+        return "resume"
+    raise SrsDrakeError(f"--out {out}: holds a sweep of another design; pass --overwrite to "
+                        "replace it, or choose another folder")
+
+
+def prepare_folder(out: Path, design: dict, mode: str) -> None:
+    """Write ``design`` into ``out`` (``inspect_folder``'s ``mode``; ``"replace"`` removes
+    the earlier sweep first)."""
+    out = Path(out)
+    try:
+        if mode == "replace":
+            shutil.rmtree(out)
         out.mkdir(parents=True, exist_ok=True)
-        _atomic(marker, lambda p: p.write_text(json.dumps(design, indent=1) + "\n"))
+        _atomic(out / DESIGN, lambda p: p.write_text(json.dumps(design, indent=1) + "\n"))
     except OSError as err:
         raise SrsDrakeError(f"--out {out}: cannot write there ({err.strerror or err})") from None
-    return False
 
 
 def columns(rows: list[dict], parameters: list[str]) -> list[str]:

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -186,3 +187,27 @@ def test_the_default_accuracy_is_converged_for_every_measure(cell):
         assert abs(value - tight[key]) <= max(0.005 * abs(tight[key]), floor), key
         checked += 1
     assert checked > 40
+
+
+def test_designs_grid_and_latin_hypercube():
+    """The grid is the product (first parameter slowest); the Latin hypercube puts one
+    point in each of N equal strata of every range, crossed with the listed values."""
+    from srs_drake.sweep.design import cell_id, grid, parse_params, sample
+
+    values, ranges = parse_params(["srs_gamma=0,280.8", "direction=forward,backward"])
+    cells = grid(values)
+    assert cells == [{"srs_gamma": 0.0, "direction": "forward"},
+                     {"srs_gamma": 0.0, "direction": "backward"},
+                     {"srs_gamma": 280.8, "direction": "forward"},
+                     {"srs_gamma": 280.8, "direction": "backward"}]
+    values, ranges = parse_params(["srs_gamma=0:560", "activation_scale=0.5:3",
+                                   "direction=backward,forward"])
+    cells = sample(ranges, 10, seed=3, values=values)
+    assert len(cells) == 20
+    for name, (lo, hi) in ranges.items():
+        drawn = [c[name] for c in cells if c["direction"] == "backward"]
+        strata = np.floor((np.array(drawn) - lo) / (hi - lo) * 10)
+        assert sorted(strata) == list(range(10))
+    assert cells == sample(ranges, 10, seed=3, values=values)  # the seed fixes the design
+    assert cell_id({"a": 1.0, "b": "x"}) == cell_id({"b": "x", "a": 1.0})
+    assert cell_id({"a": 1.0}) != cell_id({"a": 1.0000001})

@@ -88,7 +88,7 @@ def _run_sweep(args) -> int:
     ok = [r for r in rows if r["status"] == "ok"]
     if ok and numeric:  # the figure of the first two parameters, at the last report time
         x = numeric[0]
-        y = next((p for p in parameters if p != x), None)
+        y = numeric[1] if len(numeric) > 1 else next((p for p in parameters if p != x), None)
         metric = sorted(k for k in ok[0] if k.startswith("max_abs_angle_change_deg."))[-1]
         written.append(args.out / f"{metric}.png")
         provenance.save_figure(sweep_figure(rows, parameters, x, metric, y), written[-1],

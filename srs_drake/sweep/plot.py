@@ -1,8 +1,10 @@
 """Figures of a sweep: a heat map over two parameters, or a family of lines.
 
 ``sweep_figure(rows, x, metric, y=None, relative_to=None)``: with ``y`` and a grid of
-values in both, a heat map of the metric over ``x`` (columns) and ``y`` (rows);
-otherwise the metric against ``x``, one line per value of ``y``. Cells that differ
+values in both, a heat map of the metric over ``x`` (columns) and ``y`` (rows); with
+``y`` taking more than 8 values off a grid (a Latin-hypercube design), the cells as
+points over ``x`` and ``y`` coloured by the metric; otherwise the metric against ``x``,
+one line per value of ``y``. Cells that differ
 in any other parameter are kept apart (one panel per combination). ``relative_to``
 (``"srs_gamma=0"``) divides each cell's metric by that of the cell with the same
 other parameters and that value (the SRS effect relative to no SRS). Only cells
@@ -24,6 +26,9 @@ MEASURE_UNITS = {"angle_change_deg": "deg", "torque_change_Nm": "N m", "cop_ante
                  "max_abs_angle_change_deg": "deg", "ankle_stiffness_Nm_per_rad": "N m/rad",
                  "ankle_stiffness_mgh": "1 (mgh)", "srs_share": "1", "contractile_share": "1",
                  "seconds": "s", "integration_seconds": "s"}
+
+
+MAX_PANEL_VALUES = 6
 
 
 def label(name: str) -> str:
@@ -91,7 +96,10 @@ def sweep_figure(rows: list[dict], parameters: list[str], x: str, metric: str,
         if not ok:
             raise SrsDrakeError(f"--relative-to {relative_to}: no cell to compare")
     reference = (relative_to or "").partition("=")[0]
-    fixed = [p for p in parameters if p not in (x, y, reference)]
+    # One panel per combination of the other parameters, when they take few values (a
+    # grid); the continuous ones of a random design are not split into panels.
+    fixed = [p for p in parameters if p not in (x, y, reference)
+             and len({_value(r[p]) for r in ok}) <= MAX_PANEL_VALUES]
     panels: dict[tuple, list[dict]] = {}
     for r in ok:
         panels.setdefault(tuple(_value(r[p]) for p in fixed), []).append(r)
@@ -115,6 +123,13 @@ def sweep_figure(rows: list[dict], parameters: list[str], x: str, metric: str,
                                            for v in ys])
             ax.set_ylabel(label(y))
             fig.colorbar(image, ax=ax, label=title)
+        elif y is not None and len(ys) > 8 and not isinstance(ys[0], str) and \
+                not isinstance(xs[0], str):
+            # A space-filling design: no grid to draw lines along; each cell a point.
+            points = ax.scatter([r[x] for r in group], [r[y] for r in group],
+                                c=[r[metric] for r in group], cmap="viridis", s=24)
+            ax.set_ylabel(label(y))
+            fig.colorbar(points, ax=ax, label=title)
         else:
             for yv in ys:
                 pts = sorted(((r[x], r[metric]) for r in group

@@ -48,6 +48,7 @@ def _platforms(w: Path) -> None:
     (w / "plat_text.csv").write_text("".join(lines[:40]) + "0.039500,abc\n"
                                      + "".join(lines[41:]))
     (w / "plat_decreasing.csv").write_text("".join(lines[:40]) + lines[39] + "".join(lines[41:]))
+    (w / "plat_semicolons.csv").write_text(good.replace(",", ";"))
     (w / "plat_empty.csv").write_text("")
     (w / "plat_header_only.csv").write_text("time,position\n")
     (w / "plat_three_rows.csv").write_text("".join(lines[:4]))
@@ -74,6 +75,7 @@ def _activations(w: Path) -> None:
     (w / "act_text.csv").write_text(header + "".join(rows[:-1]) + "tib_ant_r,high\n")
     (w / "act_header.csv").write_text("name,value\n" + "".join(rows))
     (w / "act_fields.csv").write_text(header + "".join(rows[:-1]) + "tib_ant_r,0.05,0.1\n")
+    (w / "act_semicolons.csv").write_text((header + "".join(rows)).replace(",", ";"))
     (w / "act_empty.csv").write_text("")
     (w / "act_binary.csv").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
 

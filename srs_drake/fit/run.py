@@ -366,7 +366,9 @@ def read_activations(path: str | Path, muscles) -> np.ndarray:
              if line.strip()]
     if not lines or [h.strip().lower() for h in next(csv.reader([lines[0][1]]))] != [
             "muscle", "activation"]:
-        raise SrsDrakeError(f"{path}: expected the header 'muscle,activation'")
+        found = f" (found {lines[0][1][:40]!r}; columns are separated by commas)" \
+            if lines and (";" in lines[0][1] or "\t" in lines[0][1]) else ""
+        raise SrsDrakeError(f"{path}: expected the header 'muscle,activation'{found}")
     values: dict[str, float] = {}
     for number, line in lines[1:]:
         fields = [f.strip() for f in next(csv.reader([line]))]

@@ -147,6 +147,10 @@ def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
     parsed = list(csv.reader(line for _, line in lines))
     header = [h.strip() for h in parsed[0]]
     rows = parsed[1:]
+    other = next((sep for sep in (";", "\t") if len(header) == 1 and sep in header[0]), None)
+    if other:
+        raise SrsDrakeError(f"{path}: columns separated by {other!r}; a platform CSV file "
+                            "separates them by commas")
     lowered = [h.lower() for h in header]
     for j, name in enumerate(lowered):
         if not name:

@@ -134,7 +134,7 @@ class PerturbationRunner:
         return float(-(tau1 - tau0) / STIFFNESS_ROTATION)
 
     # -- a cell -------------------------------------------------------------------------
-    def run(self, options: PerturbationOptions) -> PerturbationResult:
+    def run(self, options: PerturbationOptions, trajectory=None) -> PerturbationResult:
         """One forward simulation (``simulate_perturbation``'s doc), with the linear
         algebra on one thread: the stiff integration amplifies the last-bit differences
         between BLAS thread counts (6e-8 deg at 100 ms), and Dask workers run BLAS on one
@@ -142,16 +142,17 @@ class PerturbationRunner:
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(limits=1, user_api="blas"):
-            return self._run(options)
+            return self._run(options, trajectory)
 
-    def _run(self, options: PerturbationOptions) -> PerturbationResult:
+    def _run(self, options: PerturbationOptions, trajectory=None) -> PerturbationResult:
         total_start = time.perf_counter()
         if options.model != self.model_name:
             raise SrsDrakeError(f"this runner holds model {self.model_name}, not "
                                 f"{options.model}")
         setup, context = self.setup, self.context
         params = muscle_parameters_for(options.model, options)
-        trajectory = _platform_trajectory(options)
+        if trajectory is None:  # the caller may have read and checked it already
+            trajectory = _platform_trajectory(options)
         baseline, balance = self.baseline(params, options)
         setup.diagram.SetDefaultContext(context)  # state and parameters, not the time
         context.SetTime(0.0)

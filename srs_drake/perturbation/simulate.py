@@ -248,9 +248,10 @@ def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
     from srs_drake.perturbation.runner import RAMP_SEGMENTS, PerturbationRunner
 
     start = time.perf_counter()
-    segments = _platform_trajectory(options).get_number_of_segments()  # bad files first
+    trajectory = _platform_trajectory(options)  # a bad platform file before any build
+    segments = trajectory.get_number_of_segments()
     runner = PerturbationRunner(options.model, platform_segments=max(segments, RAMP_SEGMENTS))
-    result = runner.run(options)
+    result = runner.run(options, trajectory)
     result.total_seconds = time.perf_counter() - start  # the Diagram's build included
     return result
 

@@ -7,6 +7,12 @@ the same process: the plant's own kinematics calls that MusclePaths needs
 (``SetPositions``, then ``CalcPointsPositions`` and
 ``CalcJacobianTranslationalVelocity`` for every body's path points).
 
+Wrapped paths: for ``rajagopal_leg`` (the Moco subject's right leg, 40 muscles, wrap
+cylinders), the same float evaluation with its wrap objects and without them (the same
+model description with the path wraps removed, built in the same process): the ratio is
+the cost of wrapping. Poses cycle through a recorded gait (hip, knee, ankle angles) so that
+different wraps engage.
+
 Run: ``python benchmarks/paths.py [--repeat 2000]``
 """
 
@@ -92,9 +98,50 @@ def measure(name: str, repeat: int) -> dict:
             "baseline_s": t_base}
 
 
+WRAP_POSES = [  # (hip_flexion_r, knee_angle_r, ankle_angle_r) rad: stance to swing
+    (0.35, -0.1, 0.05), (0.1, -0.2, 0.15), (-0.15, -0.1, 0.1), (-0.2, -0.6, -0.2),
+    (0.3, -1.1, -0.1), (0.5, -0.5, 0.0)]
+
+
+def measure_wrapping(name: str, repeat: int) -> dict:
+    """Float evaluation of a wrapped model with and without its path wraps (module doc)."""
+    import dataclasses
+
+    model = load_model(name)
+    plant = model.plant
+    description = model.description
+    bare = dataclasses.replace(description, wrap_objects=(),
+                               muscle_wraps=tuple(() for _ in description.muscle_names))
+    nv = plant.num_velocities()
+    states = [np.r_[model.positions({"hip_flexion_r": h, "knee_angle_r": k,
+                                     "ankle_angle_r": a}), np.full(nv, 0.1)]
+              for h, k, a in WRAP_POSES]
+    times = {}
+    for label, desc in (("wrapped", description), ("unwrapped", bare)):
+        paths = MusclePaths(plant, desc)
+        context = paths.CreateDefaultContext()
+        port = paths.get_input_port()
+        outputs = [paths.GetOutputPort(n) for n in ("mtu_length", "mtu_velocity",
+                                                    "moment_arms")]
+
+        def evaluate(i, port=port, outputs=outputs, context=context):
+            x = states[i % len(states)].copy()
+            x[0] += 1e-9 * i  # a new state: no cached result
+            port.FixValue(context, x)
+            for out in outputs:
+                out.Eval(context)
+
+        times[label] = _best(evaluate, repeat)
+    wraps = sum(1 for w in description.muscle_wraps if w)
+    return {"name": name, "muscles": len(description.muscle_names), "wrapped_muscles": wraps,
+            "wrap_objects": len(description.wrap_objects), **times}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2000)
+    parser.add_argument("--wrapped-model", default="rajagopal_leg",
+                        help="a model with wrap objects (built-in name or folder)")
     args = parser.parse_args()
     print("MusclePaths: all outputs after a state change (best of 3 loops)")
     print(f"{'model':<11} {'muscles':>7} {'points':>6} {'float [us]':>11} {'x kinematics':>12} "
@@ -107,6 +154,12 @@ def main() -> None:
     f9 = rows[0]["float_s"] * 1e6
     print(f"\ntarget: 9 muscles <= {TARGET_FLOAT_9_US:.0f} us float: {f9:.1f} us "
           f"({'met' if f9 <= TARGET_FLOAT_9_US else 'NOT met'})")
+    w = measure_wrapping(args.wrapped_model, max(args.repeat // 10, 50))
+    print(f"\nwrapped paths: {w['name']} ({w['muscles']} muscles, {w['wrapped_muscles']} with "
+          f"path wraps over {w['wrap_objects']} wrap objects), float, all outputs, "
+          f"{len(WRAP_POSES)} gait poses in turn (best of 3 loops)")
+    print(f"  with wraps {w['wrapped'] * 1e6:.0f} us, wraps removed {w['unwrapped'] * 1e6:.0f} "
+          f"us: wrapped / unwrapped = {w['wrapped'] / w['unwrapped']:.2f}")
 
 
 if __name__ == "__main__":

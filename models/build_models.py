@@ -18,6 +18,11 @@ errors measured against OpenSim (from the reference fixtures in
 - ``leg3d``: right leg of gait2392 with the pelvis welded to the world; hip
   flexion, adduction and rotation, knee, ankle (subtalar and toes locked at
   0); its 43 right-leg muscles.
+- ``rajagopal_leg``: the right leg of OpenSim Moco's 3-D walking subject
+  (``subject_walk_scaled.osim``, a scaled Rajagopal-based model, Apache 2.0; committed in
+  ``tests/fixtures/opensim_wrapped_paths``) with the pelvis welded to the world: hip (3),
+  walker knee (a best-fit hinge in the plant, exact in the paths) with its coupled patella,
+  ankle and toes; its 40 right-leg muscles with their wrap cylinders.
 - ``subject01_leg3d``: the right leg of the ScaleTool-scaled
   ``subject01_simbody.osim`` of OpenSim's Gait2392 example (read from
   ``../shared/data/gait2392_subject01``), with its subtalar and toe joints free
@@ -91,15 +96,60 @@ MODELS = {
             keep_bodies=("pelvis", *LEG_R),
         ),
     ),
+    "rajagopal_leg": (
+        str(ROOT / "tests" / "fixtures" / "opensim_wrapped_paths" / "subject_walk_scaled.osim"),
+        BuildOptions(
+            name="rajagopal_leg",
+            root="weld:pelvis",
+            keep_bodies=("pelvis", "femur_r", "patella_r", *LEG_R[1:]),
+        ),
+    ),
 }
+# Sources with force elements that are not muscles (the Moco subject's CoordinateActuators),
+# read with skip_unsupported: what is left out is listed in model.json.
+SKIP_UNSUPPORTED = {"rajagopal_leg"}
 STANDING = ("standing2d", "standing2d_one_leg")
 FIXTURES = {"standing2d": "opensim_paths_gait10dof18musc.json",
             "standing2d_one_leg": "opensim_paths_gait10dof18musc.json",
             "leg3d": "opensim_paths_gait2392.json"}
 
 
+WRAPPED_FIXTURES = {"rajagopal_leg": "opensim_wrapped_paths/subject_walk_scaled.json"}
+
+
+def compare_wrapped_with_opensim(name: str) -> dict:
+    """Max MTU length and moment-arm differences from OpenSim at the wrapped-path fixture's
+    poses (``tests/reference/make_opensim_wrapped_path_reference.py``), this model's muscles
+    and free coordinates."""
+    ref = json.loads((ROOT / "tests" / "fixtures" / WRAPPED_FIXTURES[name]).read_text())
+    model = load_model(ROOT / "models" / name)
+    paths = MusclePaths(model.plant, model.description)
+    context = paths.CreateDefaultContext()
+    nv = model.plant.num_velocities()
+    free = model.free_coordinates()
+    worst_length = worst_arm = 0.0
+    wrapped = 0
+    for pose in ref["poses"]:
+        q = model.positions({c: pose["q"][c] for c in free})
+        paths.get_input_port().FixValue(context, np.r_[q, np.zeros(nv)])
+        length = paths.GetOutputPort("mtu_length").Eval(context)
+        arms = paths.moment_arm_matrix(context)
+        for i, muscle in enumerate(model.description.muscle_names):
+            wrapped += bool(pose["wrapped"][muscle])
+            worst_length = max(worst_length, abs(length[i] - pose["length"][muscle]))
+            for j, c in enumerate(ref["free_coordinates"]):
+                if c in free:
+                    worst_arm = max(worst_arm, abs(arms[i, model.velocity_index(c)]
+                                                   - pose["moment_arm"][muscle][j]))
+    return {"poses": len(ref["poses"]), "muscles": len(model.description.muscle_names),
+            "wrapped_pairs": wrapped, "max_mtu_length_error_m": worst_length,
+            "max_moment_arm_error_m": worst_arm}
+
+
 def compare_with_opensim(name: str) -> dict | None:
     """Max MTU length and moment-arm differences from OpenSim at the fixture poses."""
+    if name in WRAPPED_FIXTURES:
+        return compare_wrapped_with_opensim(name)
     if name not in FIXTURES:
         return None
     fixture = ROOT / "tests" / "fixtures" / FIXTURES[name]
@@ -131,12 +181,14 @@ def compare_with_opensim(name: str) -> dict | None:
 
 def build(name: str, models_dir: Path) -> dict:
     filename, options = MODELS[name]
-    osim = read_osim(models_dir / filename)
+    osim = read_osim(models_dir / filename, skip_unsupported=name in SKIP_UNSUPPORTED)
     spec = build_spec(osim, options)
     out = ROOT / "models" / name
     write_model_directory(spec, osim, out, GENERATOR)
-    summary = {"name": name, "source": filename, "links": len(spec.links),
-               "muscles": len(spec.muscles), "hinges": spec.hinge_fits}
+    summary = {"name": name, "source": Path(filename).name if Path(filename).is_absolute()
+               else filename, "links": len(spec.links),
+               "muscles": len(spec.muscles), "hinges": spec.hinge_fits,
+               "coupled": json.loads((out / "model.json").read_text()).get("coupled_joints", [])}
     if name in STANDING:
         model = load_model(out)
         posture = solve_standing_posture(model)
@@ -216,6 +268,29 @@ def readme(summaries: list[dict]) -> str:
             ]
             p = s["posture"]
             lines += [f"Quiet-standing posture (knee fixed at -5 deg): {p.describe()}.", ""]
+        elif s["name"] == "rajagopal_leg":
+            lines += [
+                "Right leg of OpenSim Moco's 3-D walking subject (`subject_walk_scaled.osim` of "
+                "Moco's example3DWalking, a scaled model after Rajagopal et al. 2016 with the "
+                "changes of Lai et al. 2017 and Uhlrich et al. 2022; Apache License 2.0, the "
+                "OpenSim and Moco authors; the file is in "
+                "`tests/fixtures/opensim_wrapped_paths/`), with the pelvis welded to the "
+                "world at its default pose: hip flexion, adduction, rotation, the walker knee "
+                "(`knee_angle_r`, flexion positive), ankle and toes (mtp) free; the patella "
+                "follows the knee through the model's CoordinateCouplerConstraint; the 40 "
+                "right-leg muscles with their wrap cylinders (MusclePaths wraps them as "
+                "OpenSim 4.6 does). The model's CoordinateActuators are not muscles and are "
+                "left out (model.json `skipped_elements`).",
+                "",
+            ]
+            for c in s["coupled"]:
+                lines += [
+                    f"Coupled patella ({c['joint']}): welded in the plant at "
+                    f"{c['dependent_coordinate']} = {c['welded_at_dependent_value']:g} (its "
+                    f"{c['body_mass_kg'] * 1e3:.0f} g move up to "
+                    f"{c['max_mass_center_displacement_m'] * 1e3:.0f} mm over the knee's "
+                    "range: the plant's only other approximation); exact in the muscle "
+                    "geometry.", ""]
         else:
             subject = ("From the ScaleTool-scaled subject01 of OpenSim's Gait2392 example "
                        "(`subject01_simbody.osim`, CC BY 3.0): " if s["name"].startswith(
@@ -231,13 +306,29 @@ def readme(summaries: list[dict]) -> str:
                 "",
             ]
         for h in s["hinges"]:
+            lo, hi = (math.degrees(v) for v in h.fit_range)
+            rotation = getattr(h, "max_rotation_error_in_fit_range", None)
             lines.append(
                 f"Knee hinge fit ({h.joint}): tibia-origin error at most "
-                f"{h.max_error_in_fit_range * 1e3:.2f} mm over -60..0 deg and "
-                f"{h.max_error_over_coordinate_range * 1e3:.2f} mm over the knee's whole range "
-                "(this is the skeleton's only approximation).")
+                f"{h.max_error_in_fit_range * 1e3:.2f} mm over {lo:.0f}..{hi:.0f} deg and "
+                f"{h.max_error_over_coordinate_range * 1e3:.2f} mm over the knee's whole range"
+                + ("" if rotation is None else
+                   f"; tibia orientation error at most {math.degrees(rotation):.1f} deg over "
+                   f"the fit range and "
+                   f"{math.degrees(h.max_rotation_error_over_coordinate_range):.1f} deg over "
+                   "the whole range")
+                + (" (this is the skeleton's only approximation)." if rotation is None else
+                   "; muscle geometry is exact (MusclePaths follows OpenSim's knee)."))
         o = s["opensim"]
-        if o:
+        if o and "wrapped_pairs" in o:
+            lines += [
+                "",
+                f"Against OpenSim 4.6 ({o['poses']} poses spanning every coordinate's range, "
+                f"{o['muscles']} muscles, {o['wrapped_pairs']} (pose, muscle) pairs wrapped "
+                f"over a cylinder): MTU length error at most {o['max_mtu_length_error_m']:.1e} "
+                f"m, moment-arm error at most {o['max_moment_arm_error_m']:.1e} m.",
+            ]
+        elif o:
             lines += [
                 "",
                 f"Against OpenSim 4.6 ({o['poses']} poses, {o['near_upright_poses']} within 20 "

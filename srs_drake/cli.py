@@ -166,15 +166,18 @@ def _add_fit(sub) -> None:
                    help="synthetic-forward, synthetic-backward (made by the package's own "
                    "model, SRS on), opensim-forward, opensim-backward (made by OpenSim 4.6, "
                    "no SRS), subject01-walk (real walking data of OpenSim's Gait2392 example; "
-                   "with --model subject01_leg3d), or a folder of OpenSim files (ID .sto, "
+                   "with --model subject01_leg3d), moco-walk (OpenSim Moco's 3-D walking "
+                   "example, right stance; with --model rajagopal_leg --onset steady), or a "
+                   "folder of OpenSim files (ID .sto, "
                    "Muscle Analysis "
                    "_Length.sto and _MomentArm_<coord>.sto)")
     p.add_argument("--model", default="standing2d",
                    help="standing2d (two legs in one: muscle forces and leg masses doubled; "
                    "whole-body torques, the perturbation study), standing2d_one_leg (one leg: "
                    "per-leg ID torques such as OpenSim's), leg3d (gait2392 right leg), "
-                   "subject01_leg3d (the scaled subject01 of OpenSim's Gait2392 example) or a "
-                   "model folder")
+                   "subject01_leg3d (the scaled subject01 of OpenSim's Gait2392 example), "
+                   "rajagopal_leg (right leg of OpenSim Moco's scaled Rajagopal walking "
+                   "subject, wrapped paths) or a model folder")
     p.add_argument("--window", type=float, default=0.05, metavar="SECONDS",
                    help="window length (default 0.05 s)")
     p.add_argument("--start", type=float, default=None, metavar="SECONDS",

@@ -251,6 +251,25 @@ OSIM_CONSTRAINTS = {
 """Mini models with one constraint each (``helpers.MINI_OSIM``'s ConstraintSet)."""
 
 
+KNEE_CYLINDER = ('<WrapCylinder name="knee_cyl"><active>true</active>'
+                 "<xyz_body_rotation>0 0 0</xyz_body_rotation><translation>0 -0.4 0</translation>"
+                 "<quadrant>+x</quadrant><radius>0.015</radius><length>0.1</length>"
+                 "</WrapCylinder>")
+QUAD_WRAP = ('<PathWrap name="quad_wrap"><wrap_object>knee_cyl</wrap_object>'
+             "<method>hybrid</method><range>-1 -1</range></PathWrap>")
+# One bad value each in the mini model's knee cylinder or the quad's path wrap.
+WRAP_VARIANTS = {
+    "osim_wrap_radius.osim": ("<radius>0.015", "<radius>-0.015"),
+    "osim_wrap_length.osim": ("<length>0.1", "<length>nan"),
+    "osim_wrap_quadrant.osim": ("<quadrant>+x", "<quadrant>front"),
+    "osim_wrap_type.osim": ("WrapCylinder", "WrapDoubleCylinderObst"),
+    "osim_wrap_unknown_object.osim": ("<wrap_object>knee_cyl", "<wrap_object>patella_cyl"),
+    "osim_wrap_range.osim": ("<range>-1 -1", "<range>1 7"),
+    "osim_wrap_reversed_range.osim": ("<range>-1 -1", "<range>3 2"),
+    "osim_wrap_method.osim": ("<method>hybrid", "<method>fastest"),
+}
+
+
 def _osim(w: Path) -> None:
     values = {"thigh_wraps": "", "path_wraps": "", "extra_forces": "", "constraints": "",
               "knee_type": "CustomJoint", "moving_body": "shank"}
@@ -313,6 +332,12 @@ def _osim(w: Path) -> None:
     (w / "osim_not_opensim.osim").write_text("<?xml version='1.0'?><html><body/></html>")
     (w / "osim_empty.osim").write_text("")
     (w / "osim_binary.osim").write_bytes(b"\x00\x01\x02\xff")
+    wrapped = values | {"thigh_wraps": KNEE_CYLINDER, "path_wraps": QUAD_WRAP}
+    (w / "mini_wrapped.osim").write_text(MINI_OSIM.format(**wrapped))
+    for name, (old, new) in WRAP_VARIANTS.items():
+        (w / name).write_text(MINI_OSIM.format(**(wrapped | {
+            "thigh_wraps": KNEE_CYLINDER.replace(old, new),
+            "path_wraps": QUAD_WRAP.replace(old, new)})))
     variant("osim_unknown_encoding.osim", 'encoding="UTF-8"', 'encoding="x-unknown"')
     variant("osim_utf16_declared_ascii.osim", 'encoding="UTF-8"', 'encoding="UTF-16"')
 

@@ -80,15 +80,8 @@ def test_builder_errors(tmp_path):
         build_spec(osim, BuildOptions("m", root="weld:pelvis"))
     with pytest.raises(ModelBuildError, match=r"bodies \['shank'\] are not connected"):
         build_spec(osim, BuildOptions("m", root="ground", keep_bodies=("shank",)))
-    path = mini_osim(tmp_path)
-    path.write_text(path.read_text().replace(
-        '<coordinates>knee_angle</coordinates><axis>0 0 1</axis>\n            <LinearFunction '
-        'name="function"><coefficients>1 0</coefficients>',
-        '<coordinates>knee_angle</coordinates><axis>0 0 1</axis>\n            <LinearFunction '
-        'name="function"><coefficients>0.5 0</coefficients>'))
-    with pytest.raises(ModelBuildError, match="knee: rotation1 is a LinearFunction of "
-                                              "knee_angle; only a slope of 1 or -1"):
-        build_spec(read_osim(path), BuildOptions("m"))
+    # (a rotation at slope 0.5 of its coordinate is a best-fit hinge now, with a warning:
+    # test_joint_corrections.test_poor_hinge_fit_is_warned_and_still_exact)
 
 
 def test_import_osim_cli_errors(tmp_path, capsys):
@@ -130,7 +123,8 @@ def test_builtin_models_are_up_to_date(tmp_path):
     module = util.module_from_spec(spec)
     spec.loader.exec_module(module)
     for name, (filename, options) in module.MODELS.items():
-        osim = read_osim(osim_models_dir() / filename)
+        osim = read_osim(osim_models_dir() / filename,
+                         skip_unsupported=name in module.SKIP_UNSUPPORTED)
         fresh = build_spec(osim, options)
         committed = json.loads((REPO / "models" / name / "muscles.json").read_text())
         assert json.loads(json.dumps(fresh.muscles)) == committed["muscles"]
@@ -262,8 +256,11 @@ def test_constraints_on_kept_bodies_are_refused_unless_locked(tmp_path):
     for skip in (False, True):
         osim = read_osim(path, skip_unsupported=skip)
         assert not osim.skipped
-        with pytest.raises(ModelBuildError, match=r"CoordinateCouplerConstraint 'knee_hip' "
-                           r"\(knee_angle = f\(hip_flexion\)\).*--lock knee_angle=-2\.86479"):
+        # The knee follows the coupler in the plant and the paths (test_joint_corrections),
+        # but not in a conditional point of the dependent coordinate: refused by name.
+        with pytest.raises(ModelBuildError, match=r"path point quad-P2 is a conditional point "
+                           r"of knee_angle, which CoordinateCouplerConstraint 'knee_hip' makes "
+                           r"a function of hip_flexion"):
             build_spec(osim, BuildOptions("m"))
     with pytest.warns(UserWarning, match="'knee_hip' .* is not honoured: knee_angle is locked "
                                          "at -10 deg"):

@@ -101,8 +101,8 @@ def test_unknown_body_in_a_muscle_path(tmp_path):
 @pytest.mark.parametrize("changes, element", [
     ({"path_wraps": '<WrapCylinder name="cyl"/>'},
      r"GeometryPath/PathWrapSet/objects/WrapCylinder\[cyl\].*wrap object"),
-    ({"thigh_wraps": '<WrapSphere name="ball"/>'},
-     r"Body\[thigh\]/WrapObjectSet/objects/WrapSphere\[ball\]"),
+    ({"thigh_wraps": '<WrapDoubleCylinderObst name="ball"/>'},
+     r"Body\[thigh\]/WrapObjectSet/objects/WrapDoubleCylinderObst\[ball\]"),
     ({"extra_forces": '<CoordinateLimitForce name="limit"/>'},
      r"ForceSet/objects/CoordinateLimitForce\[limit\].*not a muscle"),
 ])

@@ -71,9 +71,13 @@ def opensim_trial_folder(name: str) -> Path:
                     / OPENSIM_TRIALS[name]))
 
 
-WALKING_TRIALS = {"subject01-walk": ("subject01_walk1", "subject01_leg3d")}
-"""Built-in real data: OpenSim's Gait2392 example subject01, walking trial 1, 0.8-1.2 s
-(right-leg stance), as OpenSim's tools write it; fit it with its model (second item)."""
+WALKING_TRIALS = {"subject01-walk": ("subject01_walk1", "subject01_leg3d"),
+                  "moco-walk": ("moco_walk_right_stance", "rajagopal_leg")}
+"""Built-in real data, as OpenSim's tools write it, each with its model (second item):
+OpenSim's Gait2392 example subject01, walking trial 1, 0.8-1.2 s (right-leg stance); OpenSim
+Moco's 3-D walking example, 0.48-0.88 s (right-leg stance)."""
+WALKING_LABELS = {"subject01-walk": "subject01 walking (Gait2392 example, OpenSim 4.6)",
+                  "moco-walk": "Moco 3-D walking example, right stance (OpenSim 4.6)"}
 
 
 def data_folder(name: str) -> Path:
@@ -106,13 +110,14 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
         trial.meta["torque_label"] = "OpenSim model's muscle torques (OpenSim-made trial)"
         return trial
     if request.trial in WALKING_TRIALS:
+        label = WALKING_LABELS[request.trial]
         folder, model = WALKING_TRIALS[request.trial]
         if description.name != model:
             raise SrsDrakeError(f"trial {request.trial} is of the scaled subject; fit it with "
                                 f"--model {model}, not {description.name!r}")
         request = dataclasses.replace(request, trial=str(data_folder(folder)))
         trial = _load_folder(request, description)
-        trial.name = "subject01 walking (Gait2392 example, OpenSim 4.6)"
+        trial.name = label
         trial.meta["torque_label"] = "inverse dynamics (OpenSim, walking)"
         return trial
     if request.trial in TRIAL_NAMES:

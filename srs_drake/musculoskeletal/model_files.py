@@ -28,7 +28,8 @@ from srs_drake.osim.sdf import GROUND_FRAME, sdf_text
 from srs_drake.text_files import check_input, input_status, read_text
 
 FORMAT = "srs-drake model 1"
-BUILTIN_MODELS = ("standing2d", "standing2d_one_leg", "leg3d", "subject01_leg3d")
+BUILTIN_MODELS = ("standing2d", "standing2d_one_leg", "leg3d", "subject01_leg3d",
+                  "rajagopal_leg")
 LICENSE_NOTE = (
     "Derived from an OpenSim model distributed under the Creative Commons Attribution "
     "3.0 license (CC BY 3.0, https://creativecommons.org/licenses/by/3.0/); credit: the "
@@ -95,14 +96,8 @@ def write_model_directory(spec: DrakeModelSpec, osim: OsimModel, out_dir: Path,
              "coordinate": j.coordinate, "opensim_joint": j.opensim_joint}
             for j in spec.joints
         ],
-        "hinge_approximations": [
-            {"joint": f.joint, "coordinate": f.coordinate, "center_in_parent_frame":
-             f.center.tolist(), "fit_range_rad": list(f.fit_range),
-             "max_child_origin_error_in_fit_range_m": f.max_error_in_fit_range,
-             "max_child_origin_error_over_coordinate_range_m":
-             f.max_error_over_coordinate_range}
-            for f in spec.hinge_fits
-        ],
+        "hinge_approximations": [f.record() for f in spec.hinge_fits],
+        "coupled_joints": [w.record() for w in spec.coupled_welds],
         "dropped_muscles": spec.dropped_muscles,
         "skipped_elements": osim.skipped,
         "constraints": spec.constraints,
@@ -118,7 +113,9 @@ def write_model_directory(spec: DrakeModelSpec, osim: OsimModel, out_dir: Path,
     provenance.write_json(paths["muscles"], {
         "format": FORMAT,
         "muscles": spec.muscles,
-        "geometry_corrections": [f.geometry_correction() for f in spec.hinge_fits],
+        "geometry_corrections": [f.geometry_correction()
+                                 for f in [*spec.hinge_fits, *spec.coupled_welds]],
+        "wrap_objects": spec.wrap_objects,
     })
     provenance.write_json(paths["model"], meta)
     return paths
@@ -186,6 +183,8 @@ class ModelDescription:
     muscle_parameters: MuscleParameters
     points: tuple[PointSpec, ...]
     geometry_corrections: tuple[dict, ...] = ()
+    wrap_objects: tuple[dict, ...] = ()  # model.WrapObject.to_dict() of each used wrap object
+    muscle_wraps: tuple[tuple[dict, ...], ...] = ()  # per muscle: PathWrap.to_dict(), in order
 
     @property
     def muscle_names(self) -> tuple[str, ...]:
@@ -306,6 +305,50 @@ def _described(directory: Path, name: str, sdf: Path, meta: dict,
             raise ModelFileError(f"{directory / 'muscles.json'}: geometry correction of joint "
                                  f"{corr['joint']!r} names unknown coordinate "
                                  f"{corr['coordinate']!r}")
+    wrap_objects, muscle_wraps = _wraps_of(directory / "muscles.json", muscles, rows)
     return ModelDescription(name=name, directory=directory, sdf_path=sdf, meta=meta,
                             coordinates=coords, muscle_parameters=params, points=tuple(points),
-                            geometry_corrections=corrections)
+                            geometry_corrections=corrections, wrap_objects=wrap_objects,
+                            muscle_wraps=muscle_wraps)
+
+
+WRAP_SIZES = {"cylinder": ("radius", "length"), "sphere": ("radius",),
+              "ellipsoid": ("dimensions",), "torus": ("inner_radius", "outer_radius")}
+QUADRANTS = ("all", "+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def _wraps_of(path: Path, muscles: dict, rows: list) -> tuple[tuple, tuple]:
+    """The wrap objects and each muscle's path wraps of ``muscles.json``, checked: a value
+    the wrapping code would misread is refused here, naming the object or the muscle."""
+    objects = {}
+    for w in muscles.get("wrap_objects", ()):
+        where = f"{path}: wrap object {w.get('name')!r}"
+        if w["kind"] not in WRAP_SIZES:
+            raise ModelFileError(f"{where}: unknown kind {w['kind']!r}")
+        if w["quadrant"] not in QUADRANTS:
+            raise ModelFileError(f"{where}: unknown quadrant {w['quadrant']!r}")
+        for key in WRAP_SIZES[w["kind"]]:
+            values = np.atleast_1d(np.asarray(w["size"][key], dtype=float))
+            if values.shape != ((3,) if key == "dimensions" else (1,)) or not np.all(
+                    np.isfinite(values) & (values > 0)):
+                raise ModelFileError(f"{where}: {key} {w['size'][key]!r} must be positive")
+        for key in ("translation", "rotation"):
+            if np.shape(np.asarray(w[key], dtype=float)) != (3,) or not np.all(
+                    np.isfinite(w[key])):
+                raise ModelFileError(f"{where}: {key} must be 3 finite numbers")
+        objects[w["name"]] = w
+    per_muscle = []
+    for m in rows:
+        wraps = tuple(m.get("wraps", ()))
+        for w in wraps:
+            where = f"{path}: muscle {m['name']!r}, wrap {w.get('name')!r}"
+            if w["object"] not in objects:
+                raise ModelFileError(f"{where}: unknown wrap object {w['object']!r}")
+            first, last = (int(r) for r in w["range"])
+            if max(first, last) > len(m["path"]):
+                raise ModelFileError(f"{where}: range {w['range']} beyond the path's "
+                                     f"{len(m['path'])} points")
+            if w["method"] not in ("hybrid", "midpoint", "axial"):
+                raise ModelFileError(f"{where}: unknown method {w['method']!r}")
+        per_muscle.append(wraps)
+    return tuple(objects.values()), tuple(per_muscle)

@@ -48,7 +48,13 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle._ops import float_values
+from srs_drake.musculoskeletal.corrections import (  # noqa: F401 (HingeCorrection: API)
+    HingeCorrection,
+    apply_correction,
+    bind_corrections,
+)
 from srs_drake.musculoskeletal.model_files import ModelDescription
+from srs_drake.musculoskeletal.path_wrapping import WrapLayout, wrapped_geometry
 from srs_drake.scratch import declare_scratch_context, scratch_context
 
 
@@ -58,9 +64,25 @@ class _PathLayout:
     def __init__(self, plant, description: ModelDescription):
         self.n_muscles = len(description.muscle_names)
         points = description.points
+        self.point_bodies = [p.body for p in points]
         self.n_points = len(points)
         self.muscle_of = np.array([p.muscle for p in points])
         self.locations = np.array([p.location for p in points], dtype=float)
+        # Wrap objects' frames enter as extra points on their bodies (path_wrapping doc).
+        muscle_points = [np.flatnonzero(self.muscle_of == m) for m in range(self.n_muscles)]
+        self.wraps = WrapLayout(description.wrap_objects, description.muscle_wraps,
+                                muscle_points, self.n_points)
+        self.n_path_points = self.n_points
+        frame_points = self.wraps.frame_points()
+        if frame_points:
+            self.point_bodies += [body for body, _ in frame_points]
+            self.locations = np.vstack([self.locations, [loc for _, loc in frame_points]])
+            self.muscle_of = np.concatenate([self.muscle_of,
+                                             np.full(len(frame_points), -1)])
+            self.n_points += len(frame_points)
+        self.wraps.point_bodies = self.point_bodies
+        names = sorted(set(self.point_bodies))
+        self.body_index = np.array([names.index(b) for b in self.point_bodies])
         self.nq, self.nv = plant.num_positions(), plant.num_velocities()
         coords = {c.name: c for c in description.coordinates}
 
@@ -73,12 +95,12 @@ class _PathLayout:
             return joint.position_start(), joint.velocity_start(), None
 
         self.bodies = []
-        for name in sorted({p.body for p in points}):
+        for name in sorted(set(self.point_bodies)):
             if not plant.HasBodyNamed(name):
-                raise SrsDrakeError(f"model {description.name}: a muscle path names body "
-                                    f"{name!r}, which the plant does not have")
-            idx = np.array([i for i, p in enumerate(points) if p.body == name])
-            moving = [i for i in idx if points[i].kind == "moving"]
+                raise SrsDrakeError(f"model {description.name}: a muscle path or wrap object "
+                                    f"names body {name!r}, which the plant does not have")
+            idx = np.array([i for i, b in enumerate(self.point_bodies) if b == name])
+            moving = [i for i in idx if i < self.n_path_points and points[i].kind == "moving"]
             self.bodies.append((plant.GetBodyByName(name), idx, moving))
         self.conditional = []  # (point, q index or None, locked value, lo, hi)
         self.moving = []  # (point, axis, function, q index, v index, locked, lo, hi)
@@ -91,36 +113,30 @@ class _PathLayout:
                                                            p.coordinate_ranges)):
                     qi, vi, fixed = coordinate_slot(name)
                     self.moving.append((i, axis, fn, qi, vi, fixed, rng[0], rng[1]))
-        self.corrections = []  # (HingeCorrection, parent body, q index, v index, points)
-        for spec in description.geometry_corrections:
-            corr = HingeCorrection(spec)
-            qi, vi, _ = coordinate_slot(corr.coordinate)
-            if qi is None:
-                continue
-            idx = np.array([i for i, p in enumerate(points) if p.body in corr.outboard_bodies],
-                           dtype=int)
-            if idx.size:
-                self.corrections.append((corr, plant.GetBodyByName(corr.plant_parent), qi, vi,
-                                         idx))
-        corrected = [i for c in self.corrections for i in c[4]]
-        if len(corrected) != len(set(corrected)):
-            raise SrsDrakeError(f"model {description.name}: a path point lies beyond two "
-                                "hinge-approximated joints; not supported")
+        # (correction, parent body, q index, v index, points), outermost first
+        self.corrections = bind_corrections(plant, description.geometry_corrections,
+                                            self.point_bodies, coordinate_slot)
 
         self._segments: dict[bytes, tuple] = {}
 
     def active_mask(self, q_values: np.ndarray) -> np.ndarray:
         mask = np.ones(self.n_points, dtype=bool)
+        mask[self.n_path_points:] = False  # wrap-object frame points are not path points
         for i, qi, fixed, lo, hi in self.conditional:
             value = fixed if qi is None else q_values[qi]
             mask[i] = lo <= value <= hi
         return mask
 
     def segments(self, mask: np.ndarray) -> tuple:
-        """(first, second, incidence) of the path segments for an active-point mask.
+        """(first, second, incidence, arm_incidence) of the path segments for an
+        active-point mask.
 
-        ``incidence`` (muscles x segments) sums segment values per muscle. A
-        pure function of the mask, memoized: only a few masks ever occur.
+        ``incidence`` (muscles x segments) sums segment values per muscle;
+        ``arm_incidence`` leaves out the segments between two points on one body, as
+        OpenSim's moment arms do (``GeometryPath::produceForces`` applies no force along
+        them: a moving point's motion on its body along such a segment is not in OpenSim's
+        moment arm, while it is in its lengthening speed). A pure function of the mask,
+        memoized: only a few masks ever occur.
         """
         key = mask.tobytes()
         found = self._segments.get(key)
@@ -132,7 +148,10 @@ class _PathLayout:
             seg_muscle = muscle[1:][same]
             incidence = np.zeros((self.n_muscles, seg_muscle.size))
             incidence[seg_muscle, np.arange(seg_muscle.size)] = 1.0
-            found = (first, second, incidence)
+            one_body = self.body_index[first] == self.body_index[second]
+            arm_incidence = incidence.copy()
+            arm_incidence[:, one_body] = 0.0
+            found = (first, second, incidence, arm_incidence)
             self._segments[key] = found
         return found
 
@@ -144,59 +163,6 @@ def _skew(w):
 def _rotation_about(axis, angle):
     k = _skew(axis)
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
-
-
-class HingeCorrection:
-    """``delta(q)`` of one hinge-approximated joint, in its plant-parent body (floats)."""
-
-    def __init__(self, spec: dict):
-        self.coordinate = spec["coordinate"]
-        self.forward = spec["direction"] == "forward"
-        self.plant_parent = spec["plant_parent"]
-        self.outboard_bodies = tuple(spec["outboard_bodies"])
-        self.axis = np.array(spec["axis"], dtype=float)
-        self.R_fixed = np.array(spec["R_fixed"], dtype=float)
-        self.center = np.array(spec["center"], dtype=float)
-        self.p0 = np.array(spec["p0"], dtype=float)
-        self.t_const = np.array(spec["translation_constant"], dtype=float)
-        from srs_drake.osim.functions import function_from_dict
-
-        self.t_axes = [(np.array(a["axis"], dtype=float), function_from_dict(a["function"]))
-                       for a in spec["translation_axes"]]
-        self.R_parent_offset = np.array(spec["R_parent_offset"], dtype=float)
-        self.R_child_offset = np.array(spec["R_child_offset"], dtype=float)
-        self._axis_cross = _skew(self.axis)
-
-    def delta(self, q: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``delta(q)``, ``d delta/dq`` and ``d^2 delta/dq^2`` in the plant-parent body frame.
-
-        With ``t(q)`` the joint's translation and ``h(q) = c + R(q) (p0 - c)`` the hinge's
-        image of the child origin (``h' = K (h - c)``, ``K`` the axis' cross-product
-        matrix): forward joints ``delta = R_po (t - h)``; reversed ones
-        ``delta = M w`` with ``w = h - t``, ``M = R_co R(q)^T`` and ``M' = -M K``, so
-        ``delta' = M (w' - K w)`` and ``delta'' = M (w'' - 2 K w' + K K w)``.
-        """
-        t = self.t_const.copy()
-        dt = np.zeros(3)
-        d2t = np.zeros(3)
-        for a, f in self.t_axes:
-            value, slope = f.scalar(q)
-            t += value * a
-            dt += slope * a
-            d2t += f.curvature(q) * a
-        K = self._axis_cross
-        rot = _rotation_about(self.axis, q)
-        arm = rot @ (self.p0 - self.center)
-        h = self.center + arm
-        dh = K @ arm
-        d2h = K @ dh
-        if self.forward:
-            P = self.R_parent_offset
-            return P @ (t - h), P @ (dt - dh), P @ (d2t - d2h)
-        R = rot @ self.R_fixed
-        w, dw, d2w = h - t, dh - dt, d2h - d2t
-        M = self.R_child_offset @ R.T
-        return M @ w, M @ (dw - K @ w), M @ (d2w - 2.0 * (K @ dw) + K @ (K @ w))
 
 
 def _moving_location(fn, q, lo, hi, is_float):
@@ -296,39 +262,27 @@ def MusclePaths_(T):
                             J[i, :, vi] = J[i, :, vi] + R_WB[:, axis] * slope
             for corr, parent, qi, vi, idx in layout.corrections:
                 self._apply_correction(ctx, corr, parent, q[qi], vi, idx, P, J)
-            first, second, incidence = layout.segments(layout.active_mask(q_values))
+            mask = layout.active_mask(q_values)
+            first, second, incidence, arm_incidence = layout.segments(mask)
             d = P[second] - P[first]
             seg_len = np.sqrt((d * d).sum(axis=1))
             u = d / seg_len[:, None]
             dseg = (u[:, :, None] * (J[second] - J[first])).sum(axis=1)  # (segments, nv)
             length = incidence @ seg_len
-            dL_dv = incidence @ dseg
-            velocity = dL_dv @ v
+            speed_gradient = incidence @ dseg
+            dL_dv = arm_incidence @ dseg
+            wrapped = wrapped_geometry(layout.wraps, P, J, mask)
+            for m, wrapped_length, arm_gradient, wrapped_speed, _ in wrapped:
+                length[m] = wrapped_length
+                dL_dv[m] = arm_gradient
+                speed_gradient[m] = wrapped_speed
+            velocity = speed_gradient @ v
             abstract_value.set_value((length, velocity, -dL_dv))
 
         def _apply_correction(self, ctx, corr, parent, q, vi, idx, P, J):
-            """Move points beyond a hinge-approximated joint to OpenSim's geometry."""
-            plant = self._plant
-            body = plant.get_body(parent.index())
-            qv = float(q) if is_float else q.value()
-            delta, ddelta, d2delta = corr.delta(qv)
-            R_WP = plant.EvalBodyPoseInWorld(ctx, body).rotation().matrix()
-            if not is_float:
-                # delta(q) and its slope as AutoDiffXd vectors (chain rule through q).
-                dq = q.derivatives()
-                delta = np.array([AutoDiffXd(d, s * dq) for d, s in zip(delta, ddelta)],
-                                 dtype=object)
-                ddelta = np.array([AutoDiffXd(s, c * dq) for s, c in zip(ddelta, d2delta)],
-                                  dtype=object)
-            shift = R_WP @ delta
-            Jw = plant.CalcJacobianSpatialVelocity(
-                ctx, JacobianWrtVariable.kV, body.body_frame(), np.zeros(3), self._world,
-                self._world)[:3]
-            extra = -_skew(shift) @ Jw
-            column = R_WP @ ddelta
-            P[idx] = P[idx] + shift
-            J[idx] = J[idx] + extra
-            J[idx, :, vi] = J[idx, :, vi] + column
+            """Move points beyond an approximated joint to OpenSim's geometry
+            (``corrections.apply_correction``)."""
+            apply_correction(self._plant, ctx, corr, parent, q, vi, idx, P, J, is_float)
 
         def _calc_length(self, context, output):
             output.SetFromVector(self._cache.Eval(context)[0])

@@ -356,6 +356,9 @@ def _spiral_path(P, S, q, t, r, long_wrap, p0, dn, adjust_mask):
     axial, theta, arc = _helix(q, t, r, long_wrap, p0, dn)
     if adjust_mask is None:
         return q, t, arc
+    if q.dtype != object and P.dtype != object:
+        return _spiral_path_float(P, S, q, t, r, long_wrap, p0, dn, adjust_mask, axial,
+                                  theta, arc)
     q, t = np.array(q), np.array(t)
     axial, theta, arc = np.array(axial), np.array(theta), np.array(arc)
     sense = np.where(long_wrap, -1.0, 1.0)
@@ -390,6 +393,104 @@ def _spiral_path(P, S, q, t, r, long_wrap, p0, dn, adjust_mask):
         axial[idx], theta[idx], arc[idx] = _helix(qs, ts, r, long_wrap[idx], p0[idx], dn_s)
         active[idx] = moved
         iterations[idx] += moved
+
+
+def _spiral_path_float(P, S, q, t, r, long_wrap, p0, dn, adjust_mask, axial, theta, arc):
+    """``_spiral_path``'s tangency iteration for float arrays, one row at a time in plain
+    Python floats: the iteration runs up to 100 times on a few rows, where numpy's
+    per-call cost dominates (the same operations in the same order as the array code)."""
+    q, t = np.array(q, dtype=float), np.array(t, dtype=float)
+    arc = np.array(arc, dtype=float)
+    for i in np.flatnonzero(np.asarray(adjust_mask, dtype=bool)):
+        qi, ti, ai = _spiral_row(tuple(P[i]), tuple(S[i]), tuple(q[i]), tuple(t[i]), r,
+                                 bool(long_wrap[i]), tuple(p0[i]), tuple(dn[i]),
+                                 float(axial[i]), float(theta[i]), float(arc[i]))
+        q[i], t[i], arc[i] = qi, ti, ai
+    return q, t, arc
+
+
+def _unit3(a):
+    mag = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    if mag >= _EPS:
+        inv = 1.0 / mag
+        return (a[0] * inv, a[1] * inv, a[2] * inv), mag
+    return (0.0, 0.0, 0.0), mag
+
+
+def _sub3(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _closest3(pt, line_pt, line):
+    v1, mag = _unit3(_sub3(pt, line_pt))
+    v2, _ = _unit3(line)
+    k = _dot3(v1, v2) * mag
+    return (line_pt[0] + k * v2[0], line_pt[1] + k * v2[1], line_pt[2] + k * v2[2])
+
+
+def _helix3(q, t, r, long_wrap, p0, dn):
+    qf = _closest3(q, p0, dn)
+    tf = _closest3(t, p0, dn)
+    axial = _dot3(_sub3(tf, qf), dn)
+    uu, vv = _sub3(q, qf), _sub3(t, tf)
+    theta = math.atan2(_dot3(_cross3(uu, vv), dn), _dot3(uu, vv))
+    if long_wrap:
+        theta = 2.0 * math.pi - theta
+    x = r * theta
+    return axial, theta, math.sqrt(x * x + axial * axial)
+
+
+def _adjust3(point, r1, w1, dn):
+    pr, _ = _unit3(_sub3(r1, point))
+    rw, _ = _unit3(_sub3(w1, r1))
+    adjust = abs(math.acos(pr[2]) - math.acos(rw[2])) > _TANGENCY_THRESHOLD
+    p1a = _closest3(point, r1, dn)
+    w1a = _closest3(w1, r1, dn)
+    # _intersect_lines(point, w1, p1a, w1a): the second line's closest point
+    vec1, _ = _unit3(_sub3(w1, point))
+    vec2, _ = _unit3(_sub3(w1a, p1a))
+    cp = _cross3(vec1, vec2)
+    denom = _dot3(cp, cp)
+    if abs(denom) <= _ROUNDOFF_ERROR:
+        return adjust, (math.nan, math.nan, math.nan)
+    k = _dot3(_sub3(p1a, point), _cross3(vec1, cp)) / denom
+    on = (p1a[0] + k * vec2[0], p1a[1] + k * vec2[1], p1a[2] + k * vec2[2])
+    return adjust, tuple(r1[j] + 1.5 * (on[j] - r1[j]) for j in range(3))
+
+
+def _spiral_row(P, S, q, t, r, long_wrap, p0, dn, axial, theta, arc):
+    sense = -1.0 if long_wrap else 1.0
+    iterations = 0
+
+    def spiral(start, frac):
+        ang = sense * frac * theta
+        c, s_ = math.cos(ang), math.sin(ang)
+        return (c * start[0] - s_ * start[1], s_ * start[0] + c * start[1],
+                start[2] + frac * axial)
+
+    while True:
+        n_seg = max(math.floor(arc / 0.002), 1.0)
+        if not (n_seg >= 2 and iterations < _MAX_ITERATIONS):
+            return q, t, arc
+        frac = 1.0 / n_seg
+        adj1, q_new = _adjust3(P, q, spiral(q, frac), dn)
+        if adj1:
+            q = q_new
+        adj2, t_new = _adjust3(S, t, spiral(q, 1.0 - frac), dn)
+        if adj2:
+            t = t_new
+        axial, theta, arc = _helix3(q, t, r, long_wrap, p0, dn)
+        if not (adj1 or adj2):
+            return q, t, arc
+        iterations += 1
 
 
 def _cylinder(P, S, radius, length, quadrant, single_wrap):

@@ -10,9 +10,8 @@ into the frames. Drake joint names are OpenSim coordinate names, with
 OpenSim's axes and signs, so a coordinate's value is the Drake joint's.
 An axis whose function is ``q + b`` or ``-q + b`` (the mirrored left side of
 Rajagopal's models) is exactly a fixed ``Rot(a, b)`` (translation ``b a``) and a
-Drake joint about (along) ``+-a``; any other function of a free coordinate on a
-rotation, outside the knee hinge below, is refused (lock the coordinate or leave
-the child body out).
+Drake joint about (along) ``+-a``; a rotation that is any other function of a free
+coordinate makes the joint a best-fit hinge (below).
 OpenSim's ``SliderJoint``, ``PlanarJoint``, ``UniversalJoint`` and ``FreeJoint``
 arrive as the CustomJoints they equal (``reader.FIXED_AXIS_JOINTS``), so they
 become the same chains: a SliderJoint one Drake prismatic joint along F's x, a
@@ -34,17 +33,41 @@ path points beyond such a joint by the exact-minus-hinge translation
 OpenSim's; only the skeleton's mass distribution sits up to the fit error
 away from OpenSim's.
 
+A CustomJoint whose rotations are non-linear functions (splines, polynomials) of its one
+free coordinate (Rajagopal's ``walker_knee``) likewise becomes a fixed-axis hinge whose
+angle is the coordinate: axis, zero-angle rotation, center and zero-angle position fitted
+to the child's exact motion over the fit range (``_rigid_fit_chain``: the axis from the
+rotation vectors' least-squares slope, the rotation by SVD projection, the center as
+above); the fit range is ``hinge_fit_range`` within the coordinate's range, or its mirror
+image ``(-hi, -lo)`` for a knee whose flexion is positive. ``RigidFit`` records the child
+frame origin's distance and the rotation angle between the hinge and the exact joint over
+the fit range and over the coordinate's whole range (model.json
+``hinge_approximations``), and ``MusclePaths`` maps the points beyond it by the exact rigid
+motion (``srs_drake.musculoskeletal.corrections``). A joint whose axes use several free
+coordinates, one of them a non-linear rotation, is refused by name.
+
 Only the kept part of the model (``keep_bodies``) must be modelable: a body with
 a non-physical inertia or a joint type srs-drake does not support
 (``OsimModel``'s ``problem``) is refused only when kept, naming the element and
 the ``--keep-bodies`` way out.
 
-Constraints (the ConstraintSet) are not honoured, so none may act on the kept
-part of the model: a ``CoordinateCouplerConstraint`` whose dependent coordinate
-is kept must have that coordinate locked (in the file or by ``lock``; it then
-stays at its locked value, with a warning), and any other constraint joining a
-kept body is refused; those on removed bodies and those not enforced have no
-effect and are recorded in ``DrakeModelSpec.constraints``. Muscles with a rigid
+Constraints (the ConstraintSet): a ``CoordinateCouplerConstraint`` whose dependent
+coordinate is kept and free is honoured when it has one independent coordinate, kept and
+not itself coupled, and the dependent coordinate alone moves its joint (Rajagopal's and
+leg6dof9musc's patella). The dependent coordinate is then no plant coordinate: its joint
+is a weld at the coupled value at the default pose (``CoupledWeld``; a documented
+approximation of the welded body's inertial effect: model.json ``coupled_joints`` records
+its mass and the largest displacement of its mass center over the independent
+coordinate's range), and ``MusclePaths`` places the points beyond it exactly, as the
+coupler function of the independent plant coordinate; its coordinates entry is marked
+``"coupled"`` (constraint, independent coordinate, function, scale factor). With the
+independent coordinate locked the weld is exact. Couplers of several independent
+coordinates, of a coordinate on a removed joint, chained couplers, and conditional or
+moving path points of a followed dependent coordinate are refused by name. A coupler whose
+dependent coordinate is locked (in the file or by ``lock``) leaves it at its locked value,
+with a warning; any other constraint joining a kept body is refused; those on removed
+bodies and those not enforced have no effect and are recorded in
+``DrakeModelSpec.constraints``. Muscles with a rigid
 tendon (``RigidTendonMuscle``, ``ignore_tendon_compliance``) get a compliant
 one, with a warning.
 
@@ -66,7 +89,7 @@ import numpy as np
 
 from srs_drake.errors import SrsDrakeError
 from srs_drake.muscle.curves import DEFAULT_TENDON_STIFFNESS
-from srs_drake.osim.functions import Constant, LinearFunction
+from srs_drake.osim.functions import Constant, LinearFunction, function_from_dict
 from srs_drake.osim.kinematics import (
     body_poses_in_ground,
     coordinate_values,
@@ -77,6 +100,10 @@ from srs_drake.osim.kinematics import (
 from srs_drake.osim.model import Constraint, Joint, Muscle, OsimModel, PathPoint
 
 DEFAULT_HINGE_FIT_RANGE = (math.radians(-60.0), math.radians(0.0))
+# A spline-rotation hinge further than this from OpenSim's motion over its fit range is
+# warned about (Rajagopal's walker_knee: 1.9 deg and 0.97 mm over 0-60 deg).
+POOR_FIT_ROTATION = math.radians(5.0)
+POOR_FIT_DISTANCE = 0.005
 GROUND = "ground"
 PLATFORM = "platform"
 PLATFORM_JOINT = "platform_tx"
@@ -207,6 +234,130 @@ class HingeFit:
             "R_child_offset": self.R_child_offset.tolist(),
         }
 
+    def record(self) -> dict:
+        """The model.json ``hinge_approximations`` entry."""
+        return {"joint": self.joint, "coordinate": self.coordinate, "center_in_parent_frame":
+                self.center.tolist(), "fit_range_rad": list(self.fit_range),
+                "max_child_origin_error_in_fit_range_m": self.max_error_in_fit_range,
+                "max_child_origin_error_over_coordinate_range_m":
+                self.max_error_over_coordinate_range}
+
+
+@dataclasses.dataclass
+class RigidFit:
+    """A fixed-axis hinge standing in for a CustomJoint whose rotations are non-linear
+    functions of its one coordinate (Rajagopal's ``walker_knee``; module doc).
+
+    Exact: ``X_FM(q)`` from the joint's transform axes; plant: the hinge
+    ``[Rot(axis, q) R0 | c + Rot(axis, q)(p0 - c)]``. They differ by a rigid motion,
+    which ``MusclePaths`` applies to the path points beyond the joint
+    (``corrections.RigidCorrection``), so muscle geometry is OpenSim's exactly.
+    """
+
+    joint: str
+    coordinate: str
+    center: np.ndarray  # c, in F
+    p0: np.ndarray
+    axis: np.ndarray  # in F
+    R0: np.ndarray
+    joint_axes: list  # [{"rotation", "axis", "function"}] of the exact X_FM(q)
+    X_parent_offset: np.ndarray  # X_PF
+    X_child_offset: np.ndarray  # X_CM
+    fit_range: tuple[float, float]
+    max_error_in_fit_range: float  # m, child joint frame origin
+    max_error_over_coordinate_range: float
+    max_rotation_error_in_fit_range: float  # rad, angle of R_exact^T R_hinge
+    max_rotation_error_over_coordinate_range: float
+    forward: bool = True
+    plant_parent: str = ""
+    outboard_bodies: tuple[str, ...] = ()
+
+    def geometry_correction(self) -> dict:
+        """JSON-ready description for ``MusclePaths`` (``corrections.RigidCorrection``)."""
+        return {
+            "kind": "rigid",
+            "joint": self.joint,
+            "coordinate": self.coordinate,
+            "direction": "forward" if self.forward else "reverse",
+            "plant_parent": self.plant_parent,
+            "outboard_bodies": list(self.outboard_bodies),
+            "joint_axes": self.joint_axes,
+            "X_parent_offset": self.X_parent_offset.tolist(),
+            "X_child_offset": self.X_child_offset.tolist(),
+            "plant": {"kind": "hinge", "axis": self.axis.tolist(), "R0": self.R0.tolist(),
+                      "center": self.center.tolist(), "p0": self.p0.tolist()},
+        }
+
+    def record(self) -> dict:
+        """The model.json ``hinge_approximations`` entry."""
+        return {
+            "joint": self.joint, "coordinate": self.coordinate, "kind": "spline rotation",
+            "axis_in_parent_frame": self.axis.tolist(),
+            "center_in_parent_frame": self.center.tolist(),
+            "fit_range_rad": list(self.fit_range),
+            "max_child_origin_error_in_fit_range_m": self.max_error_in_fit_range,
+            "max_child_origin_error_over_coordinate_range_m":
+                self.max_error_over_coordinate_range,
+            "max_rotation_error_in_fit_range_rad": self.max_rotation_error_in_fit_range,
+            "max_rotation_error_over_coordinate_range_rad":
+                self.max_rotation_error_over_coordinate_range,
+        }
+
+
+@dataclasses.dataclass
+class CoupledWeld:
+    """The joint of a coupler's free dependent coordinate (Rajagopal's patella; module doc):
+    welded in the plant at ``X_FM(theta0)``, exact in the muscle geometry, where
+    ``theta = scale_factor * f(q)`` of the independent plant coordinate q."""
+
+    joint: str
+    constraint: str
+    dependent: str
+    coordinate: str  # the independent (plant) coordinate
+    function: object  # OsimFunction
+    scale_factor: float
+    weld_value: float  # theta0, the dependent coordinate in the plant
+    joint_axes: list
+    X_parent_offset: np.ndarray
+    X_child_offset: np.ndarray
+    X_FM: np.ndarray  # the weld, X_FM(theta0)
+    body: str  # the OpenSim child body
+    forward: bool = True
+    plant_parent: str = ""
+    outboard_bodies: tuple[str, ...] = ()
+    body_mass: float = 0.0
+    max_mass_center_displacement: float = 0.0  # m, over the independent coordinate's range
+
+    def geometry_correction(self) -> dict:
+        """JSON-ready description for ``MusclePaths`` (``corrections.RigidCorrection``)."""
+        return {
+            "kind": "rigid",
+            "joint": self.joint,
+            "coordinate": self.coordinate,
+            "direction": "forward" if self.forward else "reverse",
+            "plant_parent": self.plant_parent,
+            "outboard_bodies": list(self.outboard_bodies),
+            "joint_axes": self.joint_axes,
+            "coupler": {"constraint": self.constraint, "dependent": self.dependent,
+                        "function": self.function.to_dict(),
+                        "scale_factor": self.scale_factor},
+            "X_parent_offset": self.X_parent_offset.tolist(),
+            "X_child_offset": self.X_child_offset.tolist(),
+            "plant": {"kind": "weld", "X_FM": self.X_FM.tolist()},
+        }
+
+    def record(self) -> dict:
+        """The model.json ``coupled_joints`` entry."""
+        return {
+            "joint": self.joint, "constraint": self.constraint,
+            "dependent_coordinate": self.dependent, "independent_coordinate": self.coordinate,
+            "welded_body": self.body, "welded_at_dependent_value": self.weld_value,
+            "body_mass_kg": self.body_mass,
+            "max_mass_center_displacement_m": self.max_mass_center_displacement,
+            "note": "welded in the plant at the coupled value at the default pose (its "
+                    "inertial effect approximated); exact in the muscle geometry",
+        }
+
 
 @dataclasses.dataclass
 class DrakeModelSpec:
@@ -221,6 +372,8 @@ class DrakeModelSpec:
     options: BuildOptions
     source: str
     constraints: list[dict] = dataclasses.field(default_factory=list)  # _constraint_records
+    wrap_objects: list[dict] = dataclasses.field(default_factory=list)  # used by kept muscles
+    coupled_welds: list[CoupledWeld] = dataclasses.field(default_factory=list)
 
 
 # -- joint chains ----------------------------------------------------------
@@ -284,6 +437,163 @@ def _fit_hinge(t_of_q, axis: np.ndarray, q: np.ndarray):
     return c, p0, error
 
 
+def _axis_function(joint_name: str, axis, q_fixed: Mapping[str, float]):
+    """A transform axis' function of the joint's free coordinate (None if none): a locked
+    coordinate's or a constant axis' value becomes a ``Constant``."""
+    fn = axis.function
+    if not axis.coordinates or isinstance(fn, Constant):
+        value = float(fn.value(0.0)) if not axis.coordinates else float(
+            fn.value(q_fixed.get(axis.coordinates[0], 0.0)))
+        return None, Constant(value)
+    if len(axis.coordinates) != 1:
+        raise ModelBuildError(f"joint {joint_name}: {axis.name} couples coordinates "
+                              f"{axis.coordinates}")
+    (coord,) = axis.coordinates
+    if coord in q_fixed:
+        return None, Constant(float(fn.value(q_fixed[coord])))
+    return coord, fn
+
+
+def exact_joint_axes(joint: Joint, q_fixed: Mapping[str, float]) -> tuple[list[dict], set[str]]:
+    """The joint's ``X_FM`` as ``[{"rotation", "axis", "function"}]`` in OpenSim's order
+    (``corrections.RigidCorrection``), and the free coordinates its functions use."""
+    if joint.kind == "PinJoint":
+        (coord,) = joint.coordinates
+        fn = Constant(float(q_fixed[coord])) if coord in q_fixed else LinearFunction(1.0, 0.0)
+        return [{"rotation": True, "axis": [0.0, 0.0, 1.0], "function": fn.to_dict()}], (
+            set() if coord in q_fixed else {coord})
+    if joint.kind == "WeldJoint":
+        return [], set()
+    out, free = [], set()
+    for axis in joint.axes:
+        coord, fn = _axis_function(joint.name, axis, q_fixed)
+        if coord is not None:
+            free.add(coord)
+        out.append({"rotation": bool(axis.is_rotation), "axis": axis.axis.tolist(),
+                    "function": fn.to_dict()})
+    return out, free
+
+
+def _axes_transform(axes: list[dict], theta: float) -> np.ndarray:
+    """``X_FM(theta) = [R1 R2 R3 | sum_i f_i a_i]`` of ``exact_joint_axes`` (kinematics)."""
+    R, t = np.eye(3), np.zeros(3)
+    for a in axes:
+        value = float(function_from_dict(a["function"]).value(theta))
+        if a["rotation"]:
+            R = R @ rotation_about(a["axis"], value)
+        else:
+            t = t + value * np.asarray(a["axis"], dtype=float)
+    return transform(R, t)
+
+
+def _rotation_angle(R: np.ndarray) -> float:
+    """Angle of a rotation matrix."""
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return float(math.atan2(0.5 * np.linalg.norm(v), 0.5 * (np.trace(R) - 1.0)))
+
+
+def _rotation_vector(R: np.ndarray) -> np.ndarray:
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    n = np.linalg.norm(v)
+    return np.zeros(3) if n == 0.0 else v / n * _rotation_angle(R)
+
+
+def _within_range(fit_range: tuple[float, float], coordinate_range) -> tuple[float, float]:
+    """The hinge fit range inside the coordinate's range: ``fit_range`` clipped to it; if
+    that leaves less than a tenth of it, the mirrored range ``(-hi, -lo)`` clipped (a knee
+    whose flexion is positive, as Rajagopal's, for the gait models' default); else the
+    whole coordinate range."""
+    lo, hi = (float(v) for v in coordinate_range)
+    width = fit_range[1] - fit_range[0]
+    for a, b in (fit_range, (-fit_range[1], -fit_range[0])):
+        a, b = max(a, lo), min(b, hi)
+        if b - a >= 0.1 * width:
+            return (float(a) + 0.0, float(b) + 0.0)  # + 0.0: no -0.0 in model.json
+    return (lo, hi)
+
+
+def _has_spline_rotation(joint: Joint, q_fixed: Mapping[str, float]) -> bool:
+    """A rotation of a free coordinate that no Drake revolute joint is (``_unit_slope``)."""
+    for axis in joint.axes:
+        if not axis.is_rotation or len(axis.coordinates) != 1:
+            continue
+        fn = axis.function
+        if (axis.coordinates[0] not in q_fixed and not isinstance(fn, Constant)
+                and not _unit_slope(fn)):
+            return True
+    return False
+
+
+def _rigid_fit_chain(model: OsimModel, joint: Joint, q_fixed: Mapping[str, float],
+                     fit_range: tuple[float, float], start: Element, end: Element):
+    """The fixed-axis hinge of a spline-rotation CustomJoint (``RigidFit``).
+
+    Over 61 angles ``q_k`` of the fit range, with ``X_FM(q_k) = [R_k | t_k]`` exact: the
+    axis ``a`` is the direction of the least-squares slope of the rotation vectors
+    ``w_k = log(R_k R_m^T)`` against ``q_k - q_m`` (m the middle sample), so that the
+    hinge angle is the coordinate itself; ``R0`` is the rotation nearest (SVD
+    projection) to ``sum_k Rot(a, q_k)^T R_k``; center ``c`` and ``p0`` fit the child
+    frame origin ``t_k`` by ``_fit_hinge``. Errors: the child frame origin's distance
+    ``|t - c - Rot(a, q)(p0 - c)|`` and the angle of ``R^T Rot(a, q) R0``, over the fit
+    range and over the coordinate's whole range.
+    """
+    axes, free = exact_joint_axes(joint, q_fixed)
+    if len(free) != 1:
+        raise ModelBuildError(
+            f"joint {joint.name}: a rotation that is a non-linear function of its coordinate "
+            "becomes a fixed-axis hinge (exact in the muscle geometry) only when every axis "
+            f"of the joint is a function of that one coordinate; here: {sorted(free)}: lock "
+            f"all but one (--lock) or leave {joint.child.body} out with --keep-bodies")
+    (coord,) = free
+    coordinate = model.coordinates[coord]
+    fr = _within_range(fit_range, coordinate.range)
+    qs = np.linspace(fr[0], fr[1], 61)
+    X = [_axes_transform(axes, qk) for qk in qs]
+    m = len(qs) // 2
+    dq = qs - qs[m]
+    w = np.array([_rotation_vector(Xk[:3, :3] @ X[m][:3, :3].T) for Xk in X])
+    a_raw = (w * dq[:, None]).sum(axis=0) / float(dq @ dq)
+    if np.linalg.norm(a_raw) < 1e-9:
+        raise ModelBuildError(f"joint {joint.name}: its rotation does not change with {coord} "
+                              f"over {fr}; no hinge fits it")
+    axis = a_raw / np.linalg.norm(a_raw)
+    M = sum(rotation_about(axis, qk).T @ Xk[:3, :3] for qk, Xk in zip(qs, X))
+    U, _, Vt = np.linalg.svd(M)
+    R0 = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    c, p0, origin_error = _fit_hinge(lambda qv: _axes_transform(axes, qv)[:3, 3], axis, qs)
+
+    def rotation_error(values):
+        return max(_rotation_angle(_axes_transform(axes, qk)[:3, :3].T
+                                   @ rotation_about(axis, qk) @ R0) for qk in values)
+
+    whole = np.linspace(*coordinate.range, 121)
+    fit = RigidFit(
+        joint=joint.name, coordinate=coord, center=c, p0=p0, axis=axis, R0=R0,
+        joint_axes=axes, X_parent_offset=joint.parent.transform(),
+        X_child_offset=joint.child.transform(), fit_range=fr,
+        max_error_in_fit_range=float(origin_error(qs)),
+        max_error_over_coordinate_range=float(origin_error(whole)),
+        max_rotation_error_in_fit_range=float(rotation_error(qs)),
+        max_rotation_error_over_coordinate_range=float(rotation_error(whole)),
+    )
+    if (fit.max_rotation_error_in_fit_range > POOR_FIT_ROTATION
+            or fit.max_error_in_fit_range > POOR_FIT_DISTANCE):
+        warnings.warn(
+            f"{Path(model.source).name}: joint {joint.name}: the plant's best-fit fixed-axis "
+            f"hinge is up to {math.degrees(fit.max_rotation_error_in_fit_range):.3g} deg and "
+            f"{fit.max_error_in_fit_range * 1e3:.3g} mm from OpenSim's motion over the fit "
+            f"range [{math.degrees(fr[0]):.4g}, {math.degrees(fr[1]):.4g}] deg of {coord} "
+            "(muscle geometry exact; the skeleton's inertia is approximated)", stacklevel=4)
+    chain = [
+        start,
+        Element("fixed", X=transform(p=c)),
+        Element("revolute", axis=axis, coordinate=coord),
+        Element("fixed", X=transform(R0, p0 - c)),
+        end,
+    ]
+    return chain, fit
+
+
 def joint_chain(model: OsimModel, joint: Joint, q_fixed: Mapping[str, float],
                 fit_range: tuple[float, float]) -> tuple[list[Element], HingeFit | None]:
     """Elements from the joint's parent body frame to its child body frame."""
@@ -299,6 +609,8 @@ def joint_chain(model: OsimModel, joint: Joint, q_fixed: Mapping[str, float],
             mid = Element("revolute", axis=np.array([0.0, 0.0, 1.0]), coordinate=coord)
         return [start, mid, end], None
 
+    if _has_spline_rotation(joint, q_fixed):
+        return _rigid_fit_chain(model, joint, q_fixed, fit_range, start, end)
     translations = [a for a in joint.axes if not a.is_rotation]
     rotations = _rotation_elements(joint, q_fixed)
     rotation_coords = {e.coordinate for e in rotations if e.kind == "revolute"}
@@ -437,8 +749,11 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     edges = [j for j in model.joints if j.parent.body in nodes and j.child.body in nodes]
     base = GROUND if kind == "ground" else root_body
     # Only the kept part must be modelable: a body or joint left out never blocks an import.
+    # The body welded to the world has no effect on the motion: a non-physical inertia of
+    # its own (which OpenSim loads) is replaced, with a warning, when its link is made.
     problems = [(model.bodies[b].problem, b) for b in model.bodies
-                if b in keep and model.bodies[b].problem is not None]
+                if b in keep and model.bodies[b].problem is not None
+                and not (kind == "weld" and b == root_body)]
     problems += [(j.problem, j.child.body) for j in edges if j.problem is not None]
     if problems:
         source = f"{Path(model.source).name}: "
@@ -450,7 +765,16 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
         raise ModelBuildError(f"root {options.root!r}: the model has a body named {PLATFORM!r}, "
                               "the name of the platform link srs-drake adds; rename the body "
                               "in the .osim file or use --root ground or weld:<body>")
-    constraint_records = _constraint_records(model, edges, keep, q_fixed)
+    constraint_records, coupled = _constraint_records(
+        model, edges, keep, q_fixed,
+        fixed_bodies=frozenset({root_body}) if kind == "weld" else frozenset())
+    # A coupler's dependent coordinate is no plant coordinate: its joint is welded at its
+    # coupled value at the default pose (exact if the independent coordinate is locked).
+    q_chain = dict(q_fixed) | {dep: value for dep, (_, value, _) in coupled.items()}
+    coupled_joints = {model.coordinates[dep].joint: dep for dep, (_, _, exact) in coupled.items()
+                      if not exact}
+    welds: list[CoupledWeld] = []
+    q_exact = dict(q_fixed) | {dep: value for dep, (_, value, exact) in coupled.items() if exact}
 
     links: dict[str, LinkSpec] = {}
     joints: list[JointSpec] = []
@@ -460,7 +784,16 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     def add_body_link(name: str):
         b = model.bodies[name]
         s = float(options.mass_scale.get(name, 1.0))
-        links[name] = LinkSpec(name, b.mass * s, b.mass_center.copy(), b.inertia * s, None, name)
+        inertia = b.inertia * s
+        if b.problem is not None:  # the world-welded root only (checked above)
+            moments = np.abs(np.linalg.eigvalsh(_inertia_matrix(inertia)))
+            inertia = np.r_[np.full(3, moments.mean()), np.zeros(3)]
+            warnings.warn(f"{Path(model.source).name}: body {name!r} has a non-physical "
+                          f"inertia ({' '.join(f'{v:g}' for v in b.inertia)}); it is welded "
+                          "to the world, where its mass properties have no effect, and is "
+                          f"written with the isotropic inertia {inertia[0]:.3g} kg m^2",
+                          stacklevel=3)
+        links[name] = LinkSpec(name, b.mass * s, b.mass_center.copy(), inertia, None, name)
 
     if kind == "ground":
         X_model[GROUND] = np.eye(4)
@@ -493,12 +826,17 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
                 other, forward = joint.parent.body, False
             else:
                 continue
-            chain, fit = joint_chain(model, joint, q_fixed, options.hinge_fit_range)
+            chain, fit = joint_chain(model, joint, q_chain, options.hinge_fit_range)
+            if joint.name in coupled_joints:
+                dep = coupled_joints[joint.name]
+                fit = _coupled_weld(model, joint, dep, coupled[dep], q_fixed)
+                welds.append(fit)
             if fit is not None:
                 fit.forward = forward
                 fit.plant_parent = current
                 fit.outboard_bodies = (other,)  # extended to the subtree below
-                fits.append(fit)
+                if not isinstance(fit, CoupledWeld):
+                    fits.append(fit)
             if not forward:
                 chain = [e.inverted() for e in reversed(chain)]
             add_body_link(other)
@@ -514,7 +852,7 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     children: dict[str, list[str]] = {}
     for j in joints:
         children.setdefault(j.parent, []).append(j.child)
-    for fit in fits:
+    for fit in fits + welds:
         subtree, stack = [], [fit.outboard_bodies[0]]
         while stack:
             b = stack.pop()
@@ -534,8 +872,15 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
             "default_value": c.default_value,
             "range": list(c.range),
             "locked": c.name not in dof_coords,
-            "value_if_locked": q_fixed.get(c.name, c.default_value),
+            "value_if_locked": q_chain.get(c.name, c.default_value),
         })
+        if c.name in coupled:
+            cc = coupled[c.name][0]
+            coordinates[-1]["coupled"] = {
+                "constraint": cc.name, "independent_coordinate": cc.independent[0],
+                "function": cc.function.to_dict(), "scale_factor": cc.scale_factor,
+                "note": f"not a plant coordinate: {c.name} = scale_factor * "
+                        f"function({cc.independent[0]}) exactly in the muscle geometry"}
     if kind == "platform":
         coordinates.insert(0, {"name": PLATFORM_JOINT, "opensim_joint": None,
                                "motion_type": "translational", "default_value": 0.0,
@@ -550,11 +895,18 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     for m in model.muscles:
         if wanted is not None and m.name not in wanted:
             continue
-        if not m.applies_force or any(p.body not in links for p in m.path):
+        if not m.applies_force or any(p.body not in links for p in m.path) or any(
+                model.wrap_objects[w.wrap_object].body not in links for w in _active_wraps(
+                    m, model)):
             dropped.append(m.name)
             continue
-        muscles.append(_muscle_dict(m, options, model, q_fixed))
+        muscles.append(_muscle_dict(m, options, model, q_exact))
     kept_muscles = {m["name"] for m in muscles}
+    _refuse_points_on_dependent(model, muscles, coupled)
+    for weld in welds:
+        _weld_mass_displacement(model, weld)
+    used_wraps = {w["object"] for m in muscles for w in m["wraps"]}
+    wrap_objects = [w.to_dict() for name, w in model.wrap_objects.items() if name in used_wraps]
     rigid = [f"{m.name} ({_rigid_reason(m)})" for m in model.muscles
              if m.rigid_tendon and m.name in kept_muscles]
     if rigid:
@@ -566,7 +918,14 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     return DrakeModelSpec(
         name=options.name, links=list(links.values()), joints=joints, coordinates=coordinates,
         muscles=muscles, dropped_muscles=dropped, hinge_fits=fits, gravity=model.gravity.copy(),
-        options=options, source=model.source, constraints=constraint_records)
+        options=options, source=model.source, constraints=constraint_records,
+        wrap_objects=wrap_objects, coupled_welds=welds)
+
+
+def _inertia_matrix(values: np.ndarray) -> np.ndarray:
+    """OpenSim's ``Ixx Iyy Izz Ixy Ixz Iyz`` as a symmetric matrix."""
+    xx, yy, zz, xy, xz, yz = values
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
 def _rigid_reason(m: Muscle) -> str:
@@ -595,10 +954,45 @@ def _coupled_value(model: OsimModel, c: Constraint, q: Mapping[str, float]) -> f
     return value if math.isfinite(value) else None
 
 
+def _coupler_problem(model: OsimModel, c: Constraint, edges: list[Joint],
+                     q_fixed: Mapping[str, float], dependents: set[str]) -> str | None:
+    """Why a coupler with a free dependent coordinate cannot be honoured (None: it can)."""
+    if c.function is None or len(c.independent) != 1:
+        return (f"it makes {c.dependent} a function of {len(c.independent)} coordinates "
+                f"({', '.join(c.independent)}); srs-drake honours couplers of one independent "
+                "coordinate only")
+    (ind,) = c.independent
+    if ind not in model.coordinates:
+        return f"its independent coordinate {ind!r} is not in the model"
+    kept = {j.name: j for j in edges}
+    if model.coordinates[ind].joint not in kept:
+        return (f"its independent coordinate {ind} is on joint "
+                f"{model.coordinates[ind].joint}, which is left out")
+    if ind in dependents:
+        return f"its independent coordinate {ind} is itself the dependent of another coupler"
+    joint = kept[model.coordinates[c.dependent].joint]
+    used = set(joint.coordinates) | {x for a in joint.axes for x in a.coordinates}
+    others = sorted(x for x in used - {c.dependent} if x not in q_fixed)
+    if others:
+        return (f"joint {joint.name} of {c.dependent} also moves with {', '.join(others)}; "
+                "only a joint of the dependent coordinate alone is honoured")
+    users = sorted(j.name for j in edges if j.name != joint.name and c.dependent in {
+        x for a in j.axes for x in a.coordinates})
+    if users:
+        return f"{c.dependent} also drives joint(s) {', '.join(users)}"
+    return None
+
+
 def _constraint_records(model: OsimModel, edges: list[Joint], keep: set[str],
-                        q_fixed: Mapping[str, float]) -> list[dict]:
-    """Refuse any constraint acting on the kept part of the model (module doc); the others,
-    and couplers whose dependent coordinate is locked (warned about), as model.json records."""
+                        q_fixed: Mapping[str, float],
+                        fixed_bodies: frozenset = frozenset()) -> tuple[list[dict], dict]:
+    """Refuse any constraint acting on the kept part of the model that is not honoured
+    (module doc; a constraint between removed bodies and ``fixed_bodies``, the body welded
+    to the world, cannot move the kept part); the others, couplers whose dependent
+    coordinate is locked (warned about) and honoured couplers, as model.json records. Also
+    returns the honoured couplers:
+    ``{dependent: (constraint, value at the default pose, exact)}``, ``exact`` when the
+    independent coordinate is locked (the dependent is then a weld at its coupled value)."""
     source = Path(model.source).name
     kept_joints = {j.name for j in edges}
     child_of = {j.name: j.child.body for j in model.joints}
@@ -617,9 +1011,13 @@ def _constraint_records(model: OsimModel, edges: list[Joint], keep: set[str],
         if c.is_coupler:
             relevant = model.coordinates[c.dependent].joint in kept_joints
         else:
-            relevant = c.bodies is None or any(b in keep for b in c.bodies)
+            relevant = c.bodies is None or any(b in keep and b not in fixed_bodies
+                                               for b in c.bodies)
         if not relevant:
-            records.append(record | {"status": "on removed bodies: no effect"})
+            status = ("on removed bodies and the body welded to the world: no effect"
+                      if c.bodies and any(b in fixed_bodies for b in c.bodies)
+                      else "on removed bodies: no effect")
+            records.append(record | {"status": status})
             continue
         if not c.is_coupler:
             joined.append(c)
@@ -630,10 +1028,34 @@ def _constraint_records(model: OsimModel, edges: list[Joint], keep: set[str],
                 "dependent_locked_value": q_fixed[c.dependent],
                 "coupled_value_at_default_pose": _coupled_value(model, c, q_default)})
         else:
-            free_couplers.append(c)
+            free_couplers.append((c, record))
 
     def coupling(c: Constraint) -> str:
         return f"{c.label()} ({c.dependent} = f({', '.join(c.independent)}))"
+
+    coupled: dict[str, tuple[Constraint, float, bool]] = {}
+    dependents = {c.dependent for c, _ in free_couplers}
+    refused, reasons = [], []
+    for c, record in free_couplers:
+        reason = _coupler_problem(model, c, edges, q_fixed, dependents)
+        value = _coupled_value(model, c, q_default) if reason is None else None
+        if reason is None and value is None:
+            reason = "its function cannot be evaluated at the default pose"
+        if reason is not None:
+            refused.append(c)
+            reasons.append(reason)
+            continue
+        exact = c.independent[0] in q_fixed
+        coupled[c.dependent] = (c, value, exact)
+        body = child_of[model.coordinates[c.dependent].joint]
+        records.append(record | {
+            "status": (f"honoured exactly: {c.independent[0]} is locked, so {c.dependent} is "
+                       "welded at its coupled value") if exact else (
+                f"honoured: {c.dependent} follows {c.independent[0]} exactly in the muscle "
+                f"geometry; {body} is welded in the plant at the coupled value at the "
+                "default pose (model.json coupled_joints)"),
+            "dependent_value_in_plant": value})
+    free_couplers = refused
 
     problems = []
     if free_couplers:
@@ -649,8 +1071,8 @@ def _constraint_records(model: OsimModel, edges: list[Joint], keep: set[str],
                      "default pose"
         bodies = sorted({child_of[model.coordinates[d].joint] for d in deps})
         problems.append(
-            f"{'; '.join(coupling(c) for c in free_couplers)}: srs-drake does not honour "
-            f"coordinate couplings, and leaving {'it' if one else 'them'} out would leave "
+            f"{'; '.join(f'{coupling(c)}: {r}' for c, r in zip(free_couplers, reasons))}; "
+            f"leaving {'it' if one else 'them'} out would leave "
             f"{', '.join(deps)} free at {'its default' if one else 'their defaults'} instead "
             f"of following the coupling; lock {'it' if one else 'them'} ({locks}) or leave "
             f"{', '.join(bodies)} out with --keep-bodies")
@@ -680,7 +1102,55 @@ def _constraint_records(model: OsimModel, edges: list[Joint], keep: set[str],
                          + (f" (the coupling gives {_quantity(model, c.dependent, value)} "
                             f"{unit} at the default pose)" if value is not None else ""))
         warnings.warn(f"{source}: " + "; ".join(parts), stacklevel=3)
-    return records
+    return records, coupled
+
+
+def _coupled_weld(model: OsimModel, joint: Joint, dependent: str, coupling: tuple,
+                  q_fixed: Mapping[str, float]) -> CoupledWeld:
+    """The ``CoupledWeld`` of the joint of an honoured coupler's dependent coordinate."""
+    c, value, _ = coupling
+    axes, _ = exact_joint_axes(joint, q_fixed)
+    return CoupledWeld(
+        joint=joint.name, constraint=c.name, dependent=dependent, coordinate=c.independent[0],
+        function=c.function, scale_factor=float(c.scale_factor), weld_value=float(value),
+        joint_axes=axes, X_parent_offset=joint.parent.transform(),
+        X_child_offset=joint.child.transform(), X_FM=_axes_transform(axes, value),
+        body=joint.child.body)
+
+
+def _weld_mass_displacement(model: OsimModel, weld: CoupledWeld) -> None:
+    """Record the welded body's mass and the largest distance, over the independent
+    coordinate's range (121 values), between its mass center as OpenSim moves it,
+    ``X_PF X_FM(theta(q)) X_CM^-1 m``, and where the weld holds it, ``X_PF X_FM0 X_CM^-1 m``
+    (in the OpenSim parent body)."""
+    body = model.bodies[weld.body]
+    m = np.append(body.mass_center, 1.0)
+    arm = inverse(weld.X_child_offset) @ m
+    lo, hi = model.coordinates[weld.coordinate].range
+    worst = 0.0
+    for qv in np.linspace(lo, hi, 121):
+        theta = weld.scale_factor * float(weld.function.value(qv))
+        d = weld.X_parent_offset @ (_axes_transform(weld.joint_axes, theta) - weld.X_FM) @ arm
+        worst = max(worst, float(np.linalg.norm(d[:3])))
+    weld.body_mass = float(body.mass)
+    weld.max_mass_center_displacement = worst
+
+
+def _refuse_points_on_dependent(model: OsimModel, muscles: list[dict], coupled: dict) -> None:
+    """A conditional or moving path point of an honoured coupler's (free) dependent
+    coordinate is not followed: refused, naming the muscle and the point."""
+    followed = {dep: c for dep, (c, _, exact) in coupled.items() if not exact}
+    for m in muscles:
+        for p in m["path"]:
+            used = [p["coordinate"]] if p["type"] == "conditional" else (
+                p.get("coordinates") or [])
+            for dep in (x for x in used if x in followed):
+                c = followed[dep]
+                raise ModelBuildError(
+                    f"{Path(model.source).name}: muscle {m['name']}: path point {p['name']} "
+                    f"is a {p['type']} point of {dep}, which {c.label()} makes a function of "
+                    f"{c.independent[0]}; srs-drake does not follow couplers in path points: "
+                    f"leave the muscle out (--muscles) or lock {c.independent[0]} (--lock)")
 
 
 def _emit_chain(joint: Joint, chain: list[Element], parent: str, child: str,
@@ -736,7 +1206,14 @@ def _muscle_dict(m: Muscle, options: BuildOptions, model: OsimModel, q_fixed) ->
         "max_contraction_velocity": m.max_contraction_velocity,
         "force_scale": scale,
         "path": [_point_dict(p, model, q_fixed) for p in m.path],
+        # All of them, inactive ones too: their number changes OpenSim's wrapping.
+        "wraps": [w.to_dict() for w in m.wraps],
     }
+
+
+def _active_wraps(m: Muscle, model: OsimModel) -> list:
+    """The muscle's path wraps over active wrap objects (an inactive one has no effect)."""
+    return [w for w in m.wraps if model.wrap_objects[w.wrap_object].active]
 
 
 def _point_dict(p: PathPoint, model: OsimModel, q_fixed) -> dict:

@@ -102,3 +102,16 @@ def body_poses_in_ground(model: OsimModel, q: Mapping[str, float]) -> dict[str, 
         if not progressed:
             break
     return poses
+
+
+def with_couplers(model: OsimModel, q: Mapping[str, float]) -> dict[str, float]:
+    """``q`` with the dependent coordinate of each enforced one-coordinate
+    ``CoordinateCouplerConstraint`` set to ``scale_factor * f(q_independent)``, as OpenSim's
+    constraint holds it (``CoordinateCouplerConstraint.cpp``); coordinates missing from
+    ``q`` take their default values."""
+    out = coordinate_values(model, {k: v for k, v in q.items() if k in model.coordinates})
+    for c in model.constraints:
+        if (c.is_coupler and c.enforced and c.function is not None
+                and len(c.independent) == 1):
+            out[c.dependent] = c.scale_factor * float(c.function.value(out[c.independent[0]]))
+    return out

@@ -134,6 +134,57 @@ class Muscle:
     path: tuple[PathPoint, ...]
     applies_force: bool = True
     rigid_tendon: bool = False  # a RigidTendonMuscle, or ignore_tendon_compliance true
+    wraps: tuple[PathWrap, ...] = ()  # the GeometryPath's PathWrapSet, in order
+
+
+@dataclasses.dataclass(frozen=True)
+class WrapObject:
+    """A wrap surface fixed in a body (OpenSim ``WrapObject``), SI units.
+
+    Its frame W is the body frame B translated by ``translation`` and rotated by the
+    body-fixed X-Y-Z angles ``rotation`` (``xyz_body_rotation``): ``p_B = t + R_BW p_W``.
+    ``size`` holds the kind's dimensions: cylinder ``radius``, ``length``; sphere
+    ``radius``; ellipsoid ``dimensions`` (three semi-axes); torus ``inner_radius``,
+    ``outer_radius``. ``quadrant`` is ``"all"`` or one of ``+x -x +y -y +z -z``
+    (OpenSim's spellings ``x``, ``X``, ``+X`` normalized).
+    """
+
+    name: str
+    kind: str  # "cylinder", "sphere", "ellipsoid", "torus"
+    body: str
+    translation: np.ndarray
+    rotation: np.ndarray
+    quadrant: str
+    active: bool
+    size: dict
+
+    def rotation_matrix(self) -> np.ndarray:
+        """``R_BW``."""
+        return body_fixed_xyz(self.rotation)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "kind": self.kind, "body": self.body,
+                "translation": self.translation.tolist(), "rotation": self.rotation.tolist(),
+                "quadrant": self.quadrant, "active": self.active,
+                "size": {k: (list(v) if isinstance(v, (tuple, list, np.ndarray)) else v)
+                         for k, v in self.size.items()}}
+
+
+@dataclasses.dataclass(frozen=True)
+class PathWrap:
+    """One entry of a path's ``PathWrapSet``: the wrap object it uses, OpenSim's
+    ``method`` (used by ellipsoids) and ``range``: the 1-based first and last path point
+    (of all the path's points, active or not) between which it may wrap; -1 (or any value
+    below 1) means the path's first / last point."""
+
+    name: str
+    wrap_object: str
+    method: str  # "hybrid", "midpoint" or "axial"
+    range: tuple[int, int]
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "object": self.wrap_object, "method": self.method,
+                "range": list(self.range)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,6 +238,7 @@ class OsimModel:
     skipped: list[str]  # element paths skipped at the user's request
     constraints: list[Constraint] = dataclasses.field(default_factory=list)
     source_sha256: str | None = None  # of the very bytes parsed (None: not read from a file)
+    wrap_objects: dict[str, WrapObject] = dataclasses.field(default_factory=dict)
 
     def muscle(self, name: str) -> Muscle:
         for m in self.muscles:

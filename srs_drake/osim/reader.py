@@ -77,7 +77,9 @@ from srs_drake.osim.model import (
     Muscle,
     OsimModel,
     PathPoint,
+    PathWrap,
     TransformAxis,
+    WrapObject,
 )
 from srs_drake.text_files import read_input, xml_text
 
@@ -107,6 +109,15 @@ CONSTRAINT_BODY_TAGS = ("body_1", "body_2", "body", "frame1", "frame2")
 """Constraint children naming a body or frame besides OpenSim 4's ``socket_*`` (older files)."""
 IGNORED_BODY_CHILDREN = {"mass", "mass_center", "inertia", "attached_geometry",
                          "FrameGeometry", "WrapObjectSet", "components"}
+WRAP_KINDS = {"WrapCylinder": "cylinder", "WrapSphere": "sphere",
+              "WrapEllipsoid": "ellipsoid", "WrapTorus": "torus"}
+# OpenSim's accepted quadrant spellings (WrapObject::setupProperties), normalized.
+QUADRANT_NAMES = {"all": "all", "ALL": "all", "All": "all", "Unassigned": "all"}
+for _axis in "xyz":
+    for _spelling in (_axis, "+" + _axis, _axis.upper(), "+" + _axis.upper()):
+        QUADRANT_NAMES[_spelling] = "+" + _axis
+    for _spelling in ("-" + _axis, "-" + _axis.upper()):
+        QUADRANT_NAMES[_spelling] = "-" + _axis
 MUSCLE_REQUIRED = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length")
 
 _COMMON_MAPPING = ("F0 = max_isometric_force [N], lM0 = optimal_fiber_length [m], lTs = "
@@ -207,6 +218,7 @@ class _Reader:
         self.path = path
         self.skip = skip_unsupported
         self.skipped: list[str] = []
+        self.wrap_objects: dict[str, WrapObject] = {}
 
     # -- errors ---------------------------------------------------------
     def fail(self, where: str, message: str) -> OsimImportError:
@@ -399,7 +411,8 @@ class _Reader:
         return OsimModel(name=name, source=str(self.path), credits=model.findtext("credits", ""),
                          gravity=gravity, bodies=bodies, joints=joints, coordinates=coordinates,
                          muscles=muscles, markers=markers, skipped=list(self.skipped),
-                         constraints=constraints, source_sha256=self.sha256)
+                         constraints=constraints, source_sha256=self.sha256,
+                         wrap_objects=dict(self.wrap_objects))
 
     def read_bodies(self, model, where: str) -> dict[str, Body]:
         bodies: dict[str, Body] = {}
@@ -418,10 +431,7 @@ class _Reader:
             for child in element:
                 if isinstance(child.tag, str) and child.tag not in IGNORED_BODY_CHILDREN:
                     self.unsupported(f"{here}/{child.tag}", f"body element <{child.tag}>")
-            wraps = self.objects(element.find("WrapObjectSet"))
-            for wrap in wraps:
-                self.unsupported(f"{here}/WrapObjectSet/objects/{wrap.tag}[{wrap.get('name')}]",
-                                 f"wrap object {wrap.tag}")
+            self.read_wrap_objects(element, name, here)
             mass = self.number(element, "mass", here)
             inertia = self.vector(element, "inertia", here, 6, default=[0] * 6)
             bodies[name] = Body(
@@ -433,6 +443,91 @@ class _Reader:
                 inertia=inertia,
             )
         return bodies
+
+    def read_wrap_objects(self, element, body: str, where: str) -> None:
+        """The wrap surfaces of a body's ``WrapObjectSet`` into ``self.wrap_objects``."""
+        for wrap in self.objects(element.find("WrapObjectSet")):
+            if not isinstance(wrap.tag, str):
+                continue
+            name = wrap.get("name", "")
+            here = f"{where}/WrapObjectSet/objects/{wrap.tag}[{name}]"
+            kind = WRAP_KINDS.get(wrap.tag)
+            if kind is None:
+                self.unsupported(here, f"wrap object type {wrap.tag} (known: "
+                                 f"{', '.join(WRAP_KINDS)})")
+                continue
+            if not name:
+                raise self.fail(here, "a wrap object without a name")
+            if name in self.wrap_objects:
+                raise self.fail(here, f"a second wrap object named {name!r} (the first is on "
+                                f"body {self.wrap_objects[name].body!r}); paths name wrap "
+                                "objects, so names must be unique")
+            quadrant = self.text(wrap, "quadrant", here, default="all").strip()
+            if quadrant not in QUADRANT_NAMES:
+                raise self.fail(f"{here}/quadrant", f"quadrant {quadrant!r}; OpenSim's are "
+                                "all, +x, -x, +y, -y, +z, -z (x, X and +X for +x, ...)")
+            if kind == "cylinder":
+                size = {"radius": self.number(wrap, "radius", here),
+                        "length": self.number(wrap, "length", here)}
+            elif kind == "sphere":
+                size = {"radius": self.number(wrap, "radius", here)}
+            elif kind == "ellipsoid":
+                size = {"dimensions": [float(x) for x in
+                                       self.vector(wrap, "dimensions", here, 3)]}
+            else:
+                size = {"inner_radius": self.number(wrap, "inner_radius", here),
+                        "outer_radius": self.number(wrap, "outer_radius", here)}
+            for key, value in size.items():
+                values = value if isinstance(value, list) else [value]
+                if not all(math.isfinite(v) and v > 0.0 for v in values):
+                    raise self.fail(f"{here}/{key}", f"{key} {value!r}: must be positive")
+            if kind == "torus" and not size["inner_radius"] < size["outer_radius"]:
+                raise self.fail(here, f"inner_radius {size['inner_radius']!r} is not below "
+                                f"outer_radius {size['outer_radius']!r}")
+            self.wrap_objects[name] = WrapObject(
+                name=name, kind=kind, body=body,
+                translation=self.vector(wrap, "translation", here, 3, default=[0, 0, 0]),
+                rotation=self.vector(wrap, "xyz_body_rotation", here, 3, default=[0, 0, 0]),
+                quadrant=QUADRANT_NAMES[quadrant],
+                active=self.boolean(wrap, "active", here, True),
+                size=size)
+
+    def read_path_wraps(self, path, muscle: str, n_points: int, where: str) -> tuple:
+        """A GeometryPath's ``PathWrapSet`` (``PathWrap``: wrap object, method, range)."""
+        wraps = []
+        for element in self.objects(path.find("PathWrapSet")):
+            if not isinstance(element.tag, str):
+                continue
+            here = (f"{where}/GeometryPath/PathWrapSet/objects/{element.tag}"
+                    f"[{element.get('name', '')}]")
+            if element.tag != "PathWrap":
+                raise _WholeMuscleError(here, f"path wrap element {element.tag} (a "
+                                        "PathWrapSet holds PathWrap elements, each naming a "
+                                        "wrap object)")
+            obj = self.text(element, "wrap_object", here).strip()
+            if obj not in self.wrap_objects:
+                raise self.fail(here, f"muscle {muscle!r} wraps over {obj!r}, which no body's "
+                                "WrapObjectSet defines (or its type is not supported)")
+            method = self.text(element, "method", here, default="hybrid").strip().lower()
+            if method == "unassigned":
+                method = "hybrid"
+            if method not in ("hybrid", "midpoint", "axial"):
+                raise self.fail(f"{here}/method", f"method {method!r}; OpenSim's are hybrid, "
+                                "midpoint and axial")
+            rng = (self.vector(element, "range", here, 2, default=[-1, -1])
+                   if element.find("range") is not None else np.array([-1.0, -1.0]))
+            if not all(float(r).is_integer() for r in rng):
+                raise self.fail(f"{here}/range", f"range {rng.tolist()}: point numbers must be "
+                                "integers")
+            first, last = int(rng[0]), int(rng[1])
+            for r in (first, last):
+                if r > n_points:
+                    raise self.fail(f"{here}/range", f"range [{first} {last}] names point {r}; "
+                                    f"muscle {muscle!r} has {n_points} path points")
+            if first >= 1 and last >= 1 and first > last:
+                raise self.fail(f"{here}/range", f"range [{first} {last}] is reversed")
+            wraps.append(PathWrap(element.get("name", ""), obj, method, (first, last)))
+        return tuple(wraps)
 
     def frame_reference(self, text: str, frames: dict[str, Frame], bodies, where: str) -> Frame:
         """A joint's socket: an offset frame of the joint, a body, or ground."""
@@ -618,15 +713,18 @@ class _Reader:
                                  f"classes: {', '.join(MUSCLE_CLASS_MAPPING)})")
                 continue
             try:
-                for wrap in self.objects(path.find("PathWrapSet")):
-                    raise _WholeMuscleError(f"{here}/GeometryPath/PathWrapSet/objects/{wrap.tag}"
-                                       f"[{wrap.get('name', '')}]", "a wrap object on the path")
                 points = []
-                for p in self.objects(path.find("PathPointSet")):
+                elements = [p for p in self.objects(path.find("PathPointSet"))
+                            if isinstance(p.tag, str)]
+                for p in elements:
                     point = self.read_path_point(p, f"{here}/GeometryPath/PathPointSet/objects",
                                                  bodies, coordinates)
                     if point is not None:
                         points.append(point)
+                wraps = self.read_path_wraps(path, name, len(elements), here)
+                if len(points) != len(elements) and any(w.range != (-1, -1) for w in wraps):
+                    raise _WholeMuscleError(f"{here}/GeometryPath", "a path point left out "
+                                            "of a path whose wrap ranges number its points")
             except _WholeMuscleError as problem:
                 # Never a muscle with part of its path: the whole muscle, or an error.
                 self.unsupported(problem.where, f"{problem.what} of muscle {name!r} (with "
@@ -651,6 +749,7 @@ class _Reader:
                     element, VMAX_PROPERTY.get(element.tag, "max_contraction_velocity"), here,
                     default=10.0),
                 path=tuple(points),
+                wraps=wraps,
                 applies_force=applies,
                 rigid_tendon=element.tag == "RigidTendonMuscle" or self.boolean(
                     element, "ignore_tendon_compliance", here, False),

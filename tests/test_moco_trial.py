@@ -1,0 +1,55 @@
+"""The built-in ``rajagopal_leg`` on OpenSim Moco's 3-D walking example (``moco-walk``).
+
+The trial folder ``srs_drake/data/moco_walk_right_stance`` was written by OpenSim 4.6's own
+tools (``reference/make_opensim_moco_trial_files.py``: IK rows of the example, ID with its
+ground reactions, AnalyzeTool's Muscle Analysis of all 80 muscles). The model's wrapped
+paths reproduce the Muscle Analysis at every row; ``srs-drake fit`` runs on the folder with
+and without SRS (slow: about 15-20 s each).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from srs_drake.cli import main
+from srs_drake.fit.checks import path_mismatch
+from srs_drake.fit.run import WALKING_TRIALS, data_folder
+from srs_drake.fit.trial import load_opensim_trial
+from srs_drake.musculoskeletal.plant import load_model
+
+FOLDER = data_folder(WALKING_TRIALS["moco-walk"][0])
+
+
+def test_rajagopal_leg_reproduces_opensims_muscle_analysis():
+    """At the 41 rows of the trial (0.48-0.88 s, 100 Hz), MusclePaths' MTU lengths and moment
+    arms (hip x3, knee, ankle, mtp) against OpenSim's Muscle Analysis: within 0.1 mm and
+    0.5 mm (issue 19's bounds); measured: the files' print rounding (about 1e-8 m)."""
+    model = load_model("rajagopal_leg")
+    names = model.description.muscle_names
+    assert len(names) == 40
+    trial = load_opensim_trial(FOLDER, names, model.free_coordinates())
+    assert trial.time.size == 41
+    lengths, arms = path_mismatch(trial, model, samples=trial.time.size)
+    print(f"\nmoco-walk vs rajagopal_leg: max length difference {max(lengths.values()):.1e} m, "
+          f"max moment-arm difference {max(arms.values()):.1e} m")
+    assert max(lengths.values()) < 1e-4 and max(arms.values()) < 5e-4
+    assert max(lengths.values()) < 1e-6 and max(arms.values()) < 1e-6  # what is measured
+    # The paths do wrap in the trial: the gastrocnemii and the knee extensors.
+    assert np.ptp(trial.mtu_length[:, list(names).index("vaslat_r")]) > 0.005
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("srs", [True, False])
+def test_fit_runs_on_the_moco_trial(tmp_path, srs):
+    """``srs-drake fit --trial moco-walk --model rajagopal_leg --onset steady`` (with and
+    without SRS) solves and writes its results."""
+    out = tmp_path / "fit"
+    args = ["fit", "--trial", "moco-walk", "--model", "rajagopal_leg", "--onset", "steady",
+            "--weight", "1", "--out", str(out)]
+    assert main(args + ([] if srs else ["--no-srs"])) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "converged"
+    assert summary["request"]["srs"] is srs

@@ -270,6 +270,30 @@ WRAP_VARIANTS = {
 }
 
 
+MOCO_SUBJECT = REPO / "tests" / "fixtures" / "opensim_wrapped_paths" / "subject_walk_scaled.osim"
+
+
+def _moco(w: Path) -> None:
+    """The Moco walking subject (Rajagopal-based: walker knees, coupled patellae, wrap
+    cylinders) with one change each, for the refusals of couplers and spline joints; its
+    CoordinateActuators (not muscles, refused without --skip-unsupported) taken out."""
+    import re
+
+    text = re.sub(r"<CoordinateActuator name=.*?</CoordinateActuator>\s*", "",
+                  MOCO_SUBJECT.read_text(), flags=re.S)
+
+    def variant(name: str, old: str, new: str, start: str = "") -> None:
+        at = text.index(old, text.index(start) if start else 0)
+        (w / name).write_text(text[:at] + new + text[at + len(old):])
+
+    variant("moco_two_independent.osim",
+            "<independent_coordinate_names>knee_angle_r</independent_coordinate_names>",
+            "<independent_coordinate_names>knee_angle_r hip_flexion_r"
+            "</independent_coordinate_names>")
+    variant("moco_spline_hip.osim", "<coefficients> 1 0</coefficients>",
+            "<coefficients> 0.5 0</coefficients>", start='<CustomJoint name="hip_r">')
+
+
 def _osim(w: Path) -> None:
     values = {"thigh_wraps": "", "path_wraps": "", "extra_forces": "", "constraints": "",
               "knee_type": "CustomJoint", "moving_body": "shank"}
@@ -381,6 +405,7 @@ def make_workspace(root: Path) -> Path:
     _trials(root)
     _models(root)
     _osim(root)
+    _moco(root)
     _sweep(root)
     _gains(root)
     (root / "existing_file").write_text("not a folder\n")

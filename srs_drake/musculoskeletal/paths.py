@@ -13,23 +13,35 @@ is a function of coordinates (each coordinate clamped to its range first, as
 OpenSim does). With ``p_k`` the active points in world and ``J_k`` their
 translational velocity Jacobians with respect to ``v``::
 
-    lMT = sum_k |p_k+1 - p_k|,   dlMT/dv = sum_k u_k^T (J_k+1 - J_k),
-    u_k = (p_k+1 - p_k) / |p_k+1 - p_k|,
-    moment_arms = -dlMT/dv,      mtu_velocity = dlMT/dv . v
+    lMT = sum_k |p_k+1 - p_k|,   u_k = (p_k+1 - p_k) / |p_k+1 - p_k|,
+    mtu_velocity = sum_k u_k^T (J_k+1 - J_k) v,
+    moment_arms = -sum_k' u_k^T (J_k+1 - J_k)
 
-(for a revolute coordinate, ``v = qdot``, so the moment arm is ``-dlMT/dq``,
-OpenSim's definition). A moving point adds ``R_WB dp_B/dq_c`` to its Jacobian
-column of coordinate ``c``.
+with ``k'`` the segments whose ends lie on different bodies: OpenSim's moment arm
+(``GeometryPath::produceForces``) applies no force along a segment within one body, so a
+moving point's motion on its body along such a segment is in the speed, not in the
+moment arm. Otherwise the moment arm is ``-dlMT/dq`` for a revolute coordinate
+(``v = qdot``), OpenSim's definition. A moving point adds ``R_WB dp_B/dq_c`` to its
+Jacobian column of coordinate ``c``.
 
-Joints that the plant approximates by a fixed-axis hinge (the knee; see
-``srs_drake.osim.drake_model``) differ from OpenSim's by a translation
-``delta(q)`` of the bodies beyond them, expressed in the joint's plant-parent
-body P. Points on those bodies are moved by it, so that muscle geometry is
-exactly OpenSim's: ``p = p_plant + R_WP delta(q)``, and
-``J = J_plant - [R_WP delta]x J_w,P + R_WP delta'(q) e_q``. Kinematics come from the plant itself
-(``CalcPointsPositions``, ``CalcJacobianTranslationalVelocity``), one call of
-each per body, on a scratch plant Context kept in a cache entry of this
-system's Context (its outputs depend only on the input port).
+Wrap objects (``path_wrapping``): a muscle with a ``PathWrapSet`` gets OpenSim's wrap
+points and arcs, its length, speed and moment arms from ``path_wrapping.wrapped_geometry``;
+a muscle whose path wraps over nothing at a pose keeps the straight-line values above, to
+the last bit. Each wrap object's frame enters as four extra layout points on its body
+(origin and unit-axis tips), moved with the body like any point.
+
+Joints that the plant approximates (a knee whose translations follow its angle, a
+CustomJoint with spline rotations, the weld standing in for a coupler's dependent
+coordinate; see ``srs_drake.osim.drake_model``) differ from OpenSim's by a rigid motion
+``E(q) = [R_E | delta]`` of the bodies beyond them, expressed in the joint's plant-parent
+body P and driven by one plant coordinate. Every point on those bodies (path points and
+wrap-frame points) is mapped by it, outermost correction first:
+``p_P = R_E p_P_plant + delta``, with the Jacobian corrected to match
+(``srs_drake.musculoskeletal.corrections``), so muscle geometry is exactly OpenSim's.
+Kinematics come from the plant itself (``CalcPointsPositions``,
+``CalcJacobianTranslationalVelocity``), one call of each per body, on a scratch plant
+Context kept in a cache entry of this system's Context (its outputs depend only on the
+input port).
 
 Scalar types: float and AutoDiffXd (through ``TemplateSystem``); the
 AutoDiffXd version evaluates an AutoDiffXd copy of the plant.
@@ -154,15 +166,6 @@ class _PathLayout:
             found = (first, second, incidence, arm_incidence)
             self._segments[key] = found
         return found
-
-
-def _skew(w):
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def _rotation_about(axis, angle):
-    k = _skew(axis)
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
 
 
 def _moving_location(fn, q, lo, hi, is_float):

@@ -44,12 +44,16 @@ def test_rajagopal_leg_reproduces_opensims_muscle_analysis():
 @pytest.mark.slow
 @pytest.mark.parametrize("srs", [True, False])
 def test_fit_runs_on_the_moco_trial(tmp_path, srs):
-    """``srs-drake fit --trial moco-walk --model rajagopal_leg --onset steady`` (with and
-    without SRS) solves and writes its results."""
+    """``srs-drake fit --trial DIR --model rajagopal_leg --onset steady`` on the folder of
+    OpenSim-written files (with and without SRS) solves, reads every role's file and writes
+    its results."""
     out = tmp_path / "fit"
-    args = ["fit", "--trial", "moco-walk", "--model", "rajagopal_leg", "--onset", "steady",
+    args = ["fit", "--trial", str(FOLDER), "--model", "rajagopal_leg", "--onset", "steady",
             "--weight", "1", "--out", str(out)]
     assert main(args + ([] if srs else ["--no-srs"])) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "converged"
     assert summary["request"]["srs"] is srs
+    roles = {r["role"] for r in summary["trial_files"]}
+    assert {"inverse dynamics", "muscle analysis lengths", "inverse kinematics"} <= roles
+    assert summary["rmse_nm"]["mean"] < 5.0  # N m: the muscles carry the walking torques

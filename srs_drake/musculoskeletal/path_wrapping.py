@@ -154,6 +154,22 @@ class WrapLayout:
             found = self._kernels[key] = _kernel(self.surfaces[obj], method, single_wrap)
         return found
 
+    def batch_key(self, obj: int, method: str, single_wrap: bool) -> tuple:
+        """Which segments one kernel call may evaluate together: all cylinders of one
+        quadrant rule (their sizes per segment); each other surface alone."""
+        surface = self.surfaces[obj]
+        if surface.kind == "cylinder":
+            return ("cylinder", surface.quadrant, single_wrap)
+        return (obj, method, single_wrap)
+
+    def batch_kernel(self, key: tuple, objects: list[int]):
+        """The kernel for a ``batch_key`` and the surfaces of its rows."""
+        if key[0] == "cylinder":
+            radius = np.array([self.surfaces[o].size["radius"] for o in objects])
+            length = np.array([self.surfaces[o].size["length"] for o in objects])
+            return lambda P, S: wrapping.wrap_cylinders(P, S, radius, length, key[1], key[2])
+        return self.kernel(*key)
+
 
 def _values(x):
     return wrapping._value(x)
@@ -310,12 +326,12 @@ class PathEvaluator:
             if cands is None:
                 p.done = True  # OpenSim returns: the path stays as it is
                 continue
-            key = (obj, p.spec.methods[j], len(p.spec.objects) == 1)
+            key = self.layout.batch_key(obj, p.spec.methods[j], len(p.spec.objects) == 1)
             entries = []
             for k in cands:
                 a = self.local(obj, self.position(p, p.nodes[k]))
                 b = self.local(obj, self.position(p, p.nodes[k + 1]))
-                entries.append((a, b))
+                entries.append((a, b, obj))
             jobs.append((p, i, j, obj, key, cands, entries))
         results = {}
         stacked = {}
@@ -326,7 +342,7 @@ class PathEvaluator:
                 continue
             Ps = np.array([e[0] for e in entries])
             Ss = np.array([e[1] for e in entries])
-            results[key] = [self.layout.kernel(*key)(Ps, Ss), 0]
+            results[key] = [self.layout.batch_kernel(key, [e[2] for e in entries])(Ps, Ss), 0]
         for p, i_slot, j, obj, key, cands, _ in jobs:
             if not cands:
                 continue

@@ -47,6 +47,7 @@ __all__ = [
     "WrapSegment",
     "quadrant_axis_sign",
     "wrap_cylinder",
+    "wrap_cylinders",
     "wrap_sphere",
     "segment_length",
 ]
@@ -390,7 +391,8 @@ def _spiral_path(P, S, q, t, r, long_wrap, p0, dn, adjust_mask):
         ts = _select(adj2, t_new, ts)
         moved = adj1 | adj2
         q[idx], t[idx] = qs, ts
-        axial[idx], theta[idx], arc[idx] = _helix(qs, ts, r, long_wrap[idx], p0[idx], dn_s)
+        axial[idx], theta[idx], arc[idx] = _helix(qs, ts, r[idx], long_wrap[idx], p0[idx],
+                                                  dn_s)
         active[idx] = moved
         iterations[idx] += moved
 
@@ -402,103 +404,124 @@ def _spiral_path_float(P, S, q, t, r, long_wrap, p0, dn, adjust_mask, axial, the
     q, t = np.array(q, dtype=float), np.array(t, dtype=float)
     arc = np.array(arc, dtype=float)
     for i in np.flatnonzero(np.asarray(adjust_mask, dtype=bool)):
-        qi, ti, ai = _spiral_row(tuple(P[i]), tuple(S[i]), tuple(q[i]), tuple(t[i]), r,
+        qi, ti, ai = _spiral_row(tuple(P[i]), tuple(S[i]), tuple(q[i]), tuple(t[i]),
+                                 float(r[i]),
                                  bool(long_wrap[i]), tuple(p0[i]), tuple(dn[i]),
                                  float(axial[i]), float(theta[i]), float(arc[i]))
         q[i], t[i], arc[i] = qi, ti, ai
     return q, t, arc
 
 
-def _unit3(a):
-    mag = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-    if mag >= _EPS:
-        inv = 1.0 / mag
-        return (a[0] * inv, a[1] * inv, a[2] * inv), mag
-    return (0.0, 0.0, 0.0), mag
-
-
-def _sub3(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross3(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _closest3(pt, line_pt, line):
-    v1, mag = _unit3(_sub3(pt, line_pt))
-    v2, _ = _unit3(line)
-    k = _dot3(v1, v2) * mag
-    return (line_pt[0] + k * v2[0], line_pt[1] + k * v2[1], line_pt[2] + k * v2[2])
-
-
-def _helix3(q, t, r, long_wrap, p0, dn):
-    qf = _closest3(q, p0, dn)
-    tf = _closest3(t, p0, dn)
-    axial = _dot3(_sub3(tf, qf), dn)
-    uu, vv = _sub3(q, qf), _sub3(t, tf)
-    theta = math.atan2(_dot3(_cross3(uu, vv), dn), _dot3(uu, vv))
-    if long_wrap:
-        theta = 2.0 * math.pi - theta
-    x = r * theta
-    return axial, theta, math.sqrt(x * x + axial * axial)
-
-
-def _adjust3(point, r1, w1, dn):
-    pr, _ = _unit3(_sub3(r1, point))
-    rw, _ = _unit3(_sub3(w1, r1))
-    adjust = abs(math.acos(pr[2]) - math.acos(rw[2])) > _TANGENCY_THRESHOLD
-    p1a = _closest3(point, r1, dn)
-    w1a = _closest3(w1, r1, dn)
-    # _intersect_lines(point, w1, p1a, w1a): the second line's closest point
-    vec1, _ = _unit3(_sub3(w1, point))
-    vec2, _ = _unit3(_sub3(w1a, p1a))
-    cp = _cross3(vec1, vec2)
-    denom = _dot3(cp, cp)
-    if abs(denom) <= _ROUNDOFF_ERROR:
-        return adjust, (math.nan, math.nan, math.nan)
-    k = _dot3(_sub3(p1a, point), _cross3(vec1, cp)) / denom
-    on = (p1a[0] + k * vec2[0], p1a[1] + k * vec2[1], p1a[2] + k * vec2[2])
-    return adjust, tuple(r1[j] + 1.5 * (on[j] - r1[j]) for j in range(3))
-
-
 def _spiral_row(P, S, q, t, r, long_wrap, p0, dn, axial, theta, arc):
+    """One row of the tangency iteration (``_spiral_path``) in plain floats: the same
+    operations in the same order as the array code (``_normalize_or_zero``,
+    ``_closest_point_on_line``, ``_adjust_tangent_point``, ``_intersect_lines``,
+    ``_helix``), written out so that each of the up to 100 iterations costs microseconds."""
+    sqrt, acos = math.sqrt, math.acos
+    eps, roundoff, threshold = _EPS, _ROUNDOFF_ERROR, _TANGENCY_THRESHOLD
+    px, py, pz = P
+    sx, sy, sz = S
+    qx, qy, qz = q
+    tx, ty, tz = t
+    ox, oy, oz = p0
+    nx, ny, nz = dn
+    m = sqrt(nx * nx + ny * ny + nz * nz)
+    if m >= eps:
+        inv = 1.0 / m
+        ux, uy, uz = nx * inv, ny * inv, nz * inv
+    else:
+        ux = uy = uz = 0.0
     sense = -1.0 if long_wrap else 1.0
+
+    def closest(ax, ay, az, lx, ly, lz):
+        dx, dy, dz = ax - lx, ay - ly, az - lz
+        mag = sqrt(dx * dx + dy * dy + dz * dz)
+        if mag >= eps:
+            inv = 1.0 / mag
+            k = (dx * inv * ux + dy * inv * uy + dz * inv * uz) * mag
+        else:
+            k = 0.0 * mag
+        return lx + k * ux, ly + k * uy, lz + k * uz
+
+    def unit(dx, dy, dz):
+        mag = sqrt(dx * dx + dy * dy + dz * dz)
+        if mag >= eps:
+            inv = 1.0 / mag
+            return dx * inv, dy * inv, dz * inv
+        return 0.0, 0.0, 0.0
+
+    def adjust(ax, ay, az, rx, ry, rz, wx, wy, wz):
+        """(adjusted?, new r) for end point a, tangent point r, helix point w."""
+        prz = unit(rx - ax, ry - ay, rz - az)[2]
+        rwz = unit(wx - rx, wy - ry, wz - rz)[2]
+        moved = abs(acos(prz) - acos(rwz)) > threshold
+        bx, by, bz = closest(ax, ay, az, rx, ry, rz)
+        cx, cy, cz = closest(wx, wy, wz, rx, ry, rz)
+        v1x, v1y, v1z = unit(wx - ax, wy - ay, wz - az)
+        v2x, v2y, v2z = unit(cx - bx, cy - by, cz - bz)
+        kx, ky, kz = v1y * v2z - v1z * v2y, v1z * v2x - v1x * v2z, v1x * v2y - v1y * v2x
+        denom = kx * kx + ky * ky + kz * kz
+        if abs(denom) <= roundoff:
+            return moved, (math.nan, math.nan, math.nan)
+        ex, ey, ez = v1y * kz - v1z * ky, v1z * kx - v1x * kz, v1x * ky - v1y * kx
+        k = ((bx - ax) * ex + (by - ay) * ey + (bz - az) * ez) / denom
+        onx, ony, onz = bx + k * v2x, by + k * v2y, bz + k * v2z
+        return moved, (rx + 1.5 * (onx - rx), ry + 1.5 * (ony - ry), rz + 1.5 * (onz - rz))
+
     iterations = 0
-
-    def spiral(start, frac):
-        ang = sense * frac * theta
-        c, s_ = math.cos(ang), math.sin(ang)
-        return (c * start[0] - s_ * start[1], s_ * start[0] + c * start[1],
-                start[2] + frac * axial)
-
     while True:
         n_seg = max(math.floor(arc / 0.002), 1.0)
         if not (n_seg >= 2 and iterations < _MAX_ITERATIONS):
-            return q, t, arc
+            return (qx, qy, qz), (tx, ty, tz), arc
         frac = 1.0 / n_seg
-        adj1, q_new = _adjust3(P, q, spiral(q, frac), dn)
+        ang = sense * frac * theta
+        c, s_ = math.cos(ang), math.sin(ang)
+        adj1, q_new = adjust(px, py, pz, qx, qy, qz, c * qx - s_ * qy, s_ * qx + c * qy,
+                             qz + frac * axial)
         if adj1:
-            q = q_new
-        adj2, t_new = _adjust3(S, t, spiral(q, 1.0 - frac), dn)
+            qx, qy, qz = q_new
+        ang = sense * (1.0 - frac) * theta
+        c, s_ = math.cos(ang), math.sin(ang)
+        adj2, t_new = adjust(sx, sy, sz, tx, ty, tz, c * qx - s_ * qy, s_ * qx + c * qy,
+                             qz + (1.0 - frac) * axial)
         if adj2:
-            t = t_new
-        axial, theta, arc = _helix3(q, t, r, long_wrap, p0, dn)
+            tx, ty, tz = t_new
+        # _helix
+        fqx, fqy, fqz = closest(qx, qy, qz, ox, oy, oz)
+        ftx, fty, ftz = closest(tx, ty, tz, ox, oy, oz)
+        axial = (ftx - fqx) * nx + (fty - fqy) * ny + (ftz - fqz) * nz
+        aux, auy, auz = qx - fqx, qy - fqy, qz - fqz
+        avx, avy, avz = tx - ftx, ty - fty, tz - ftz
+        cross_n = ((auy * avz - auz * avy) * nx + (auz * avx - aux * avz) * ny
+                   + (aux * avy - auy * avx) * nz)
+        theta = math.atan2(cross_n, aux * avx + auy * avy + auz * avz)
+        if long_wrap:
+            theta = 2.0 * math.pi - theta
+        x = r * theta
+        arc = sqrt(x * x + axial * axial)
         if not (adj1 or adj2):
-            return q, t, arc
+            return (qx, qy, qz), (tx, ty, tz), arc
         iterations += 1
+
+
+def wrap_cylinders(P, S, radius, length, quadrant: str = "all",
+                   single_wrap: bool = True) -> WrapSegment:
+    """``wrap_cylinder`` for segments ``(n, 3)`` over ``n`` cylinders of one quadrant rule:
+    ``radius`` and ``length`` per segment ``(n,)`` (one call for all the cylinders a path
+    evaluation tests at a step: numpy's per-call cost is paid once)."""
+    P, S = _as_points(P, S)
+    n = P.shape[0]
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), (n,))
+    length = np.broadcast_to(np.asarray(length, dtype=float), (n,))
+    return _cylinder(P, S, radius, length, quadrant, bool(single_wrap))
 
 
 def _cylinder(P, S, radius, length, quadrant, single_wrap):
     axis, sign = quadrant_axis_sign(quadrant)
-    r = radius
-    r2 = r * r
-    half = 0.5 * float(length)
     shape = P.shape[:-1]
+    r = np.broadcast_to(np.asarray(radius, dtype=float), shape)
+    r2 = r * r
+    half = 0.5 * np.broadcast_to(np.asarray(length, dtype=float), shape)
     zero = 0.0 * P[..., 0]
     one = zero + 1.0
     p0 = np.stack([zero, zero, zero - 1.0], axis=-1)
@@ -601,8 +624,8 @@ def _cylinder(P, S, radius, length, quadrant, single_wrap):
         pn, _ = _normalize_or_zero(pn)
         vert1, _ = _normalize_or_zero(_cross(dn, pn))
         vert2, _ = _normalize_or_zero(_cross(pn, dn))
-        apex1 = axispt + r * vert1
-        apex2 = axispt + r * vert2
+        apex1 = axispt + r[..., None] * vert1
+        apex2 = axispt + r[..., None] * vert2
         dist1 = _value(_dot(mpt - apex1, mpt - apex1))
         dist2 = _value(_dot(mpt - apex2, mpt - apex2))
         first_closer = dist1 < dist2

@@ -292,6 +292,17 @@ def _moco(w: Path) -> None:
             "</independent_coordinate_names>")
     variant("moco_spline_hip.osim", "<coefficients> 1 0</coefficients>",
             "<coefficients> 0.5 0</coefficients>", start='<CustomJoint name="hip_r">')
+    # a second coupler making the knee angle a function of the hip: the patella's coupler
+    # then depends on a dependent coordinate (a chain)
+    start = text.index('<CoordinateCouplerConstraint name="patellofemoral_knee_angle_r_con">')
+    end = text.index("</CoordinateCouplerConstraint>", start) + len(
+        "</CoordinateCouplerConstraint>")
+    chained = text[start:end].replace("patellofemoral_knee_angle_r_con", "knee_from_hip")
+    chained = chained.replace("<independent_coordinate_names>knee_angle_r<",
+                              "<independent_coordinate_names>hip_flexion_r<")
+    chained = chained.replace("<dependent_coordinate_name>knee_angle_r_beta<",
+                              "<dependent_coordinate_name>knee_angle_r<")
+    (w / "moco_chained_coupler.osim").write_text(text[:end] + chained + text[end:])
 
 
 def _osim(w: Path) -> None:
@@ -317,6 +328,8 @@ def _osim(w: Path) -> None:
     variant("osim_bad_inertia.osim", "<inertia>0.04 0.005 0.04 0 0 0</inertia>",
             "<inertia>-1 0.005 0.04 0 0 0</inertia>")
     variant("osim_huge_mass.osim", "<mass>3</mass>", "<mass>1e300</mass>")
+    variant("osim_bad_root_inertia.osim", "<inertia>0.1 0.02 0.1 0 0 0</inertia>",
+            "<inertia>0.01 0.02 0.5 0 0 0</inertia>")
     variant("osim_text_mass.osim", "<mass>8</mass>", "<mass>heavy</mass>")
     (w / "osim_made_up_class.osim").write_text(text.replace("Thelen2003Muscle",
                                                             "Made2099UpMuscle"))

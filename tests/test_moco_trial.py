@@ -57,3 +57,30 @@ def test_fit_runs_on_the_moco_trial(tmp_path, srs):
     roles = {r["role"] for r in summary["trial_files"]}
     assert {"inverse dynamics", "muscle analysis lengths", "inverse kinematics"} <= roles
     assert summary["rmse_nm"]["mean"] < 5.0  # N m: the muscles carry the walking torques
+
+
+def test_rajagopal_leg_is_up_to_date_with_its_source():
+    """The committed built-in model equals a fresh build from the committed Moco subject
+    (``models/build_models.py``'s options): muscles, wraps, corrections and coordinates.
+    (The other built-in models' sources are outside the repository:
+    ``test_import_osim.test_builtin_models_are_up_to_date``.)"""
+    import warnings
+    from importlib import util
+    from pathlib import Path
+
+    from srs_drake.osim.drake_model import build_spec
+    from srs_drake.osim.reader import read_osim
+
+    repo = Path(__file__).resolve().parents[1]
+    spec = util.spec_from_file_location("build_models", repo / "models" / "build_models.py")
+    module = util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    filename, options = module.MODELS["rajagopal_leg"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the CoordinateActuators left out
+        fresh = build_spec(read_osim(filename, skip_unsupported=True), options)
+    committed = json.loads((repo / "models" / "rajagopal_leg" / "muscles.json").read_text())
+    assert json.loads(json.dumps(fresh.muscles)) == committed["muscles"]
+    assert json.loads(json.dumps(fresh.wrap_objects)) == committed["wrap_objects"]
+    meta = json.loads((repo / "models" / "rajagopal_leg" / "model.json").read_text())
+    assert json.loads(json.dumps(fresh.coordinates)) == meta["coordinates"]

@@ -122,9 +122,13 @@ def test_builtin_models_are_up_to_date(tmp_path):
     spec = util.spec_from_file_location("build_models", REPO / "models" / "build_models.py")
     module = util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    import warnings
+
     for name, (filename, options) in module.MODELS.items():
-        osim = read_osim(osim_models_dir() / filename,
-                         skip_unsupported=name in module.SKIP_UNSUPPORTED)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the Moco subject's CoordinateActuators left out
+            osim = read_osim(osim_models_dir() / filename,
+                             skip_unsupported=name in module.SKIP_UNSUPPORTED)
         fresh = build_spec(osim, options)
         committed = json.loads((REPO / "models" / name / "muscles.json").read_text())
         assert json.loads(json.dumps(fresh.muscles)) == committed["muscles"]

@@ -84,3 +84,20 @@ def test_rajagopal_leg_is_up_to_date_with_its_source():
     assert json.loads(json.dumps(fresh.wrap_objects)) == committed["wrap_objects"]
     meta = json.loads((repo / "models" / "rajagopal_leg" / "model.json").read_text())
     assert json.loads(json.dumps(fresh.coordinates)) == meta["coordinates"]
+
+
+def test_model_info_shows_the_wraps_the_coupling_and_the_approximations(capsys):
+    """``model-info rajagopal_leg``: the coupled patella coordinate says what it follows, the
+    21 wrap cylinders with their muscles, and the plant's two approximations with their
+    measured sizes (model.json's records, made by the import)."""
+    assert main(["model-info", "rajagopal_leg"]) == 0
+    out = capsys.readouterr().out
+    assert "knee_angle_r_beta" in out and "follows knee_angle_r" in out
+    assert "wrap objects (21):" in out
+    assert "KnExt_at_fem_r             cylinder  on femur_r    recfem_r, vasint_r, vasmed_r" in out
+    assert "walker_knee_r is a fixed-axis hinge; child origin within 0.97 mm" in out
+    assert "patella_r (patellofemoral_r) is welded in the plant" in out
+    assert main(["model-info", "rajagopal_leg", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["coupled_joints"][0]["welded_body"] == "patella_r"
+    assert {w["kind"] for w in info["wrap_objects"]} == {"cylinder"}

@@ -28,7 +28,8 @@ def platform_link(meta: dict) -> str | None:
 
 
 def model_info(model: MusculoskeletalModel) -> dict:
-    """Bodies, joints, coordinates, muscles, total mass (and standing data if any).
+    """Bodies, joints, coordinates (a coupled one with its coupling), muscles, wrap
+    objects, approximations, total mass (and standing data if any).
 
     ``bodies`` are every OpenSim body of the model (massless ones included) and
     ``total_mass_kg`` is their sum; the platform link of a standing model
@@ -37,6 +38,7 @@ def model_info(model: MusculoskeletalModel) -> dict:
     d = model.description
     meta = d.meta
     platform = platform_link(meta)
+    coupled = {c["name"]: c["coupled"] for c in meta["coordinates"] if c.get("coupled")}
 
     def is_body(b) -> bool:
         if b["name"] == platform:
@@ -63,9 +65,16 @@ def model_info(model: MusculoskeletalModel) -> dict:
         "coordinates": [
             {"name": c.name, "motion_type": c.motion_type, "default": c.default_value,
              "range": list(c.range), "locked": c.locked,
-             **({"locked_value": c.value_if_locked} if c.locked else {})}
+             **({"locked_value": c.value_if_locked} if c.locked else {}),
+             **({"coupled": coupled[c.name]} if c.name in coupled else {})}
             for c in d.coordinates
         ],
+        "coupled_joints": meta.get("coupled_joints", []),
+        "wrap_objects": [{"name": w["name"], "kind": w["kind"], "body": w["body"],
+                          "active": w["active"],
+                          "muscles": [n for n, wraps in zip(d.muscle_names, d.muscle_wraps)
+                                      if any(x["object"] == w["name"] for x in wraps)]}
+                         for w in d.wrap_objects],
         "muscles": [
             {"name": n, "max_isometric_force_N": float(p.max_isometric_force[i]),
              "optimal_fiber_length_m": float(p.optimal_fiber_length[i]),
@@ -108,6 +117,9 @@ def format_model_info(info: dict) -> str:
     for c in info["coordinates"]:
         k = math.degrees(1) if c["motion_type"] == "rotational" else 1.0
         state = f"locked at {c['locked_value'] * k:g}" if c["locked"] else "free"
+        if "coupled" in c:
+            state = (f"follows {c['coupled']['independent_coordinate']} "
+                     f"({c['coupled']['constraint']})")
         lines.append(f"  {c['name']:<20} {c['motion_type']:<13} default {c['default'] * k:8.3f} "
                      f"range [{c['range'][0] * k:8.3f}, {c['range'][1] * k:8.3f}]  {state}")
     lines.append("")
@@ -116,11 +128,34 @@ def format_model_info(info: dict) -> str:
         lines.append(f"  {m['name']:<14} {m['max_isometric_force_N']:8.1f} "
                      f"{m['optimal_fiber_length_m']:8.4f} {m['tendon_slack_length_m']:8.4f} "
                      f"{math.degrees(m['pennation_angle_at_optimal_rad']):8.2f}")
+    if info["wrap_objects"]:
+        lines += ["", f"wrap objects ({len(info['wrap_objects'])}):"]
+        for w in info["wrap_objects"]:
+            lines.append(f"  {w['name']:<26} {w['kind']:<9} on {w['body']:<10} "
+                         + ("" if w["active"] else "(inactive) ")
+                         + ", ".join(w["muscles"]))
     for h in info["hinge_approximations"]:
         lines.append("")
-        lines.append(f"approximation: {h['joint']} is a fixed-axis hinge; tibia origin within "
+        lo, hi = (math.degrees(v) for v in h["fit_range_rad"])
+        rotation = h.get("max_rotation_error_in_fit_range_rad")
+        lines.append(f"approximation: {h['joint']} is a fixed-axis hinge; child origin within "
                      f"{h['max_child_origin_error_in_fit_range_m'] * 1e3:.2f} mm of OpenSim's "
-                     "over the fit range (muscle geometry exact)")
+                     f"over {lo:.0f}..{hi:.0f} deg and "
+                     f"{h['max_child_origin_error_over_coordinate_range_m'] * 1e3:.2f} mm over "
+                     "the coordinate's range"
+                     + ("" if rotation is None else
+                        f", orientation within {math.degrees(rotation):.1f} deg and "
+                        f"{math.degrees(h['max_rotation_error_over_coordinate_range_rad']):.1f}"
+                        " deg")
+                     + " (muscle geometry exact)")
+    for c in info["coupled_joints"]:
+        lines.append("")
+        lines.append(f"approximation: {c['welded_body']} ({c['joint']}) is welded in the plant "
+                     f"at {c['dependent_coordinate']} = {c['welded_at_dependent_value']:g}; its "
+                     f"{c['body_mass_kg']:.3f} kg mass center moves up to "
+                     f"{c['max_mass_center_displacement_m'] * 1e3:.0f} mm over "
+                     f"{c['independent_coordinate']}'s range (muscle geometry exact: it follows "
+                     f"{c['independent_coordinate']})")
     if "standing_posture" in info:
         p = info["standing_posture"]
         angles = ", ".join(f"{k} {v:+.2f} deg" for k, v in p["coordinates_deg"].items())

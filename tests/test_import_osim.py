@@ -253,19 +253,18 @@ COUPLER = ('<CoordinateCouplerConstraint name="knee_hip"><isEnforced>{}</isEnfor
 
 
 def test_constraints_on_kept_bodies_are_refused_unless_locked(tmp_path):
-    """Issue 17: a coupler left out would leave its dependent coordinate free at its default
-    (Leg39's knee): refused, with or without skip_unsupported, unless that coordinate is
-    locked; constraints on removed bodies or not enforced have no effect and are recorded."""
+    """A coupler is honoured (issue 19; issue 17 refused it): with or without
+    skip_unsupported the dependent coordinate follows its independent one; locked, it stays
+    at its locked value, with a warning; constraints on removed bodies or not enforced have
+    no effect and are recorded."""
     path = mini_osim(tmp_path, constraints=COUPLER.format("true"))
     for skip in (False, True):
         osim = read_osim(path, skip_unsupported=skip)
         assert not osim.skipped
-        # The knee follows the coupler in the plant and the paths (test_joint_corrections),
-        # but not in a conditional point of the dependent coordinate: refused by name.
-        with pytest.raises(ModelBuildError, match=r"path point quad-P2 is a conditional point "
-                           r"of knee_angle, which CoordinateCouplerConstraint 'knee_hip' makes "
-                           r"a function of hip_flexion"):
-            build_spec(osim, BuildOptions("m"))
+        # The knee follows the coupler in the plant and the paths, its conditional and
+        # moving points too (test_joint_corrections.test_mini_model_coupler_is_exact...).
+        spec = build_spec(osim, BuildOptions("m"))
+        assert [w.joint for w in spec.coupled_welds] == ["knee"]
     with pytest.warns(UserWarning, match="'knee_hip' .* is not honoured: knee_angle is locked "
                                          "at -10 deg"):
         spec = build_spec(osim, BuildOptions("m", lock={"knee_angle": math.radians(-10)}))

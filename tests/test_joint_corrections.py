@@ -304,11 +304,30 @@ def test_mini_model_coupler_is_exact_in_the_paths(tmp_path):
                "<dependent_coordinate_name>knee_angle</dependent_coordinate_name>"
                "</CoordinateCouplerConstraint>")
     path = mini_osim(tmp_path, constraints=coupler)
-    # Its conditional and moving points of knee_angle are not followed: refused by name.
-    with pytest.raises(ModelBuildError, match="muscle quad: path point quad-P2 is a "
-                       "conditional point of knee_angle, which CoordinateCouplerConstraint "
-                       "'knee_hip' makes a function of hip_flexion"):
-        build_spec(read_osim(path), BuildOptions("m"))
+    # Its conditional and moving points of knee_angle follow the coupler too (the moving
+    # point's location is its function of knee_angle = -0.5 hip, clamped to the knee's
+    # range; the conditional point is active while -0.5 hip is in its range).
+    full = read_osim(path)
+    write_model_directory(build_spec(full, BuildOptions("m")), full, tmp_path / "full", "test")
+    model = load_model(tmp_path / "full")
+    paths = MusclePaths(model.plant, model.description)
+    context = paths.CreateDefaultContext()
+    nv = model.plant.num_velocities()
+    v_hip = model.velocity_index("hip_flexion")
+    h = 1e-6
+    for hip in (-0.3, 0.2, 0.9, 1.6):  # knee 0.15 .. -0.8: the conditional point on and off
+        lengths = []
+        for dq in (0.0, h, -h):
+            paths.get_input_port().FixValue(
+                context, np.r_[model.positions({"hip_flexion": hip + dq}), np.zeros(nv)])
+            lengths.append(paths.GetOutputPort("mtu_length").Eval(context)[0])
+        assert lengths[0] == pytest.approx(
+            _exact_length(full, "quad", with_couplers(full, {"hip_flexion": hip})), abs=1e-12)
+        paths.get_input_port().FixValue(
+            context, np.r_[model.positions({"hip_flexion": hip}), np.zeros(nv)])
+        arm = paths.moment_arm_matrix(context)[0, v_hip]
+        assert arm == pytest.approx(-(lengths[1] - lengths[2]) / (2 * h), abs=1e-8)
+    # The same with fixed points only (the shank's point moves with the welded shank).
     text = re.sub(r"<ConditionalPathPoint .*?</ConditionalPathPoint>", "", path.read_text(),
                   flags=re.S)
     text = re.sub(r"<MovingPathPoint (name=\"quad-P3\">.*?</socket_parent_frame>).*?"

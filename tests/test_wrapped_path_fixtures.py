@@ -35,6 +35,7 @@ MODELS = {
     "subject_walk_scaled": "subject_walk_scaled.osim",
     "ThoracoscapularShoulderModel": "ThoracoscapularShoulderModel.osim",
     "ThoracoscapularShoulderModel_glenohumeral": "ThoracoscapularShoulderModel_glenohumeral.osim",
+    "wrist": "wrist.osim",
 }
 DERIVED = "ThoracoscapularShoulderModel_glenohumeral"  # JSON stem of the derived model
 SOURCE = "ThoracoscapularShoulderModel"  # ... and of its source
@@ -58,7 +59,8 @@ def _xml(model_file: str) -> ET.Element:
 
 def _xml_muscles(root: ET.Element) -> list[str]:
     """Names of every ``<...Muscle name=...>`` element, in document order."""
-    return [e.get("name") for e in root.iter() if e.tag.endswith("Muscle") and e.get("name")]
+    return [e.get("name") for e in root.iter()
+            if e.tag.endswith(("Muscle", "Muscle_Deprecated")) and e.get("name")]
 
 
 def _xml_wrap_objects(root: ET.Element) -> dict[str, str]:
@@ -154,7 +156,8 @@ def test_locked_and_dependent_coordinates(stem):
         ind = e.findtext("independent_coordinate_names").split()
         assert by_name[dep]["dependent_of"] == ind
         lin = e.find("coupled_coordinates_function/LinearFunction")
-        assert lin is not None, "only LinearFunction couplers are checked here"
+        if lin is None:
+            continue  # a spline coupler (the wrist's): OpenSim's residual is checked below
         slope, intercept = (float(x) for x in lin.findtext("coefficients").split())
         scale = float(e.findtext("scale_factor") or 1.0)
         frames = data["poses"] + [

@@ -38,6 +38,8 @@ MODELS = {
     # leg6dof9musc's toes (no muscle on them, welded) have a non-physical inertia
     "leg6dof9musc": ("leg6dof9musc.json", "leg6dof9musc.osim",
                      ["--root", "ground", "--keep-bodies", *LEG6_BODIES], None),
+    # muscles from ground; carpal bones moved by couplers, conditional points on them
+    "wrist": ("wrist.json", "wrist.osim", ["--root", "ground"], None),
     "moco_subject": ("subject_walk_scaled.json", "subject_walk_scaled.osim",
                      ["--root", "ground", "--skip-unsupported"], None),
     "moco_right_leg": ("subject_walk_scaled.json", "subject_walk_scaled.osim",

@@ -8,7 +8,8 @@
 
 A muscle's path is the polyline through its active points, each fixed in a
 plant body frame: fixed points; conditional points, active while their
-coordinate is within their range; moving points, whose location in the body
+coordinate is within their range (widened by OpenSim's 1e-5); moving points, whose
+location in the body
 is a function of coordinates (each coordinate clamped to its range first, as
 OpenSim does). With ``p_k`` the active points in world and ``J_k`` their
 translational velocity Jacobians with respect to ``v``::
@@ -69,6 +70,12 @@ from srs_drake.musculoskeletal.model_files import ModelDescription
 from srs_drake.musculoskeletal.path_wrapping import WrapLayout, wrapped_geometry
 from srs_drake.scratch import declare_scratch_context, scratch_context
 
+OPENSIM_GROUND = "ground"  # a path point's or wrap object's body: OpenSim's ground
+# OpenSim's ConditionalPathPoint::isActive: range[0] - 1e-5 <= q <= range[1] + 1e-5
+CONDITIONAL_TOLERANCE = 1e-5
+# R_W,ground: OpenSim's ground (y up) in Drake's world (z up), as the SDF places it
+GROUND_IN_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
 
 class _PathLayout:
     """Index arrays describing all path points, grouped by body (floats only)."""
@@ -108,22 +115,49 @@ class _PathLayout:
 
         self.bodies = []
         for name in sorted(set(self.point_bodies)):
+            idx = np.array([i for i, b in enumerate(self.point_bodies) if b == name])
+            moving = [i for i in idx if i < self.n_path_points and points[i].kind == "moving"]
+            if name == OPENSIM_GROUND:
+                if moving:
+                    raise SrsDrakeError(f"model {description.name}: a moving path point on "
+                                        "ground is not supported")
+                # OpenSim's ground is fixed in the world, rotated +90 deg about x (the SDF's
+                # opensim_ground frame, which Drake attaches to the model's canonical link,
+                # so it is not used): locations in world, once.
+                self.locations[idx] = self.locations[idx] @ GROUND_IN_WORLD.T
+                self.bodies.append((None, idx, moving))
+                continue
             if not plant.HasBodyNamed(name):
                 raise SrsDrakeError(f"model {description.name}: a muscle path or wrap object "
                                     f"names body {name!r}, which the plant does not have")
-            idx = np.array([i for i, b in enumerate(self.point_bodies) if b == name])
-            moving = [i for i in idx if i < self.n_path_points and points[i].kind == "moving"]
             self.bodies.append((plant.GetBodyByName(name), idx, moving))
-        self.conditional = []  # (point, q index or None, locked value, lo, hi)
+        couplings = {c["name"]: Coupling(c["coupled"])
+                     for c in description.meta.get("coordinates", ()) if c.get("coupled")}
+
+        def slot(name):
+            """(q index, v index, locked value, coupling) of a point's coordinate: a
+            coupler's dependent coordinate is its function of the independent one's slot
+            (a constant where that one is locked)."""
+            coupling = couplings.get(name)
+            if coupling is None:
+                return (*coordinate_slot(name), None)
+            qi, vi, fixed = coordinate_slot(coupling.independent)
+            if qi is None:
+                return None, None, coupling.value(fixed), None
+            return qi, vi, None, coupling
+
+        self.conditional = []  # (point, q index or None, locked value, lo, hi, coupling)
         self.moving = []  # (point, axis, function, q index, v index, locked, lo, hi)
         for i, p in enumerate(points):
             if p.kind == "conditional":
-                qi, _, fixed = coordinate_slot(p.coordinate)
-                self.conditional.append((i, qi, fixed, p.range[0], p.range[1]))
+                qi, _, fixed, coupling = slot(p.coordinate)
+                self.conditional.append((i, qi, fixed, p.range[0], p.range[1], coupling))
             elif p.kind == "moving":
                 for axis, (name, fn, rng) in enumerate(zip(p.moving_coordinates, p.functions,
                                                            p.coordinate_ranges)):
-                    qi, vi, fixed = coordinate_slot(name)
+                    qi, vi, fixed, coupling = slot(name)
+                    if coupling is not None:  # clamped on the dependent's range, inside
+                        fn, rng = CoupledFunction(fn, coupling, rng), (-np.inf, np.inf)
                     self.moving.append((i, axis, fn, qi, vi, fixed, rng[0], rng[1]))
         # (correction, parent body, q index, v index, points), outermost first
         self.corrections = bind_corrections(plant, description.geometry_corrections,
@@ -134,9 +168,10 @@ class _PathLayout:
     def active_mask(self, q_values: np.ndarray) -> np.ndarray:
         mask = np.ones(self.n_points, dtype=bool)
         mask[self.n_path_points:] = False  # wrap-object frame points are not path points
-        for i, qi, fixed, lo, hi in self.conditional:
-            value = fixed if qi is None else q_values[qi]
-            mask[i] = lo <= value <= hi
+        for i, qi, fixed, lo, hi, coupling in self.conditional:
+            value = fixed if qi is None else (
+                q_values[qi] if coupling is None else coupling.value(q_values[qi]))
+            mask[i] = lo - CONDITIONAL_TOLERANCE <= value <= hi + CONDITIONAL_TOLERANCE
         return mask
 
     def segments(self, mask: np.ndarray) -> tuple:
@@ -166,6 +201,52 @@ class _PathLayout:
             found = (first, second, incidence, arm_incidence)
             self._segments[key] = found
         return found
+
+
+class Coupling:
+    """A coupler's dependent coordinate as a function of the independent one,
+    ``theta(q) = scale_factor * f(q)`` (``model.json``'s ``coupled`` record)."""
+
+    def __init__(self, record: dict):
+        from srs_drake.osim.functions import function_from_dict
+
+        self.independent = record["independent_coordinate"]
+        self.function = function_from_dict(record["function"])
+        self.scale = float(record.get("scale_factor", 1.0))
+
+    def value(self, q: float) -> float:
+        return self.scale * float(self.function.scalar(q)[0])
+
+    def jet(self, q: float) -> tuple[float, float, float]:
+        """``theta``, ``theta'`` and ``theta''`` at ``q``."""
+        value, slope = self.function.scalar(q)
+        return (self.scale * value, self.scale * slope,
+                self.scale * self.function.curvature(q))
+
+
+class CoupledFunction:
+    """A moving point's location function of a coupled coordinate, composed with the
+    coupling: ``x(q) = fn(clamp(theta(q)))`` with the clamp on the dependent coordinate's
+    range (OpenSim clamps each coordinate of a moving point to its range), so
+    ``x' = fn'(theta) theta'`` and ``x'' = fn''(theta) theta'^2 + fn'(theta) theta''``
+    inside the range, 0 outside."""
+
+    def __init__(self, fn, coupling: Coupling, dependent_range):
+        self.fn, self.coupling = fn, coupling
+        self.lo, self.hi = dependent_range
+
+    def scalar(self, q: float) -> tuple[float, float]:
+        theta, dtheta, _ = self.coupling.jet(q)
+        inside = self.lo <= theta <= self.hi
+        value, slope = self.fn.scalar(min(max(theta, self.lo), self.hi))
+        return value, (slope * dtheta if inside else 0.0)
+
+    def curvature(self, q: float) -> float:
+        theta, dtheta, d2theta = self.coupling.jet(q)
+        if not self.lo <= theta <= self.hi:
+            return 0.0
+        _, slope = self.fn.scalar(theta)
+        return self.fn.curvature(theta) * dtheta * dtheta + slope * d2theta
 
 
 def _moving_location(fn, q, lo, hi, is_float):
@@ -198,7 +279,8 @@ def MusclePaths_(T):
             self._description = description
             self._plant = plant if is_float else plant.ToScalarType[T]()
             self._layout = layout = _PathLayout(plant, description)
-            self._frames = [self._plant.get_body(body.index()).body_frame()
+            self._frames = [self._plant.world_frame() if body is None
+                            else self._plant.get_body(body.index()).body_frame()
                             for body, _, _ in layout.bodies]
             self._world = self._plant.world_frame()
             n = layout.n_muscles

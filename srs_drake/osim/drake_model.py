@@ -895,14 +895,16 @@ def build_spec(model: OsimModel, options: BuildOptions) -> DrakeModelSpec:
     for m in model.muscles:
         if wanted is not None and m.name not in wanted:
             continue
-        if not m.applies_force or any(p.body not in links for p in m.path) or any(
-                model.wrap_objects[w.wrap_object].body not in links for w in _active_wraps(
+        # OpenSim's ground is fixed in the world for a ground or weld root (the frame
+        # opensim_ground of the SDF); it moves with nothing kept on a platform root.
+        frames = set(links) | ({GROUND} if kind in ("ground", "weld") else set())
+        if not m.applies_force or any(p.body not in frames for p in m.path) or any(
+                model.wrap_objects[w.wrap_object].body not in frames for w in _active_wraps(
                     m, model)):
             dropped.append(m.name)
             continue
         muscles.append(_muscle_dict(m, options, model, q_exact))
     kept_muscles = {m["name"] for m in muscles}
-    _refuse_points_on_dependent(model, muscles, coupled)
     for weld in welds:
         _weld_mass_displacement(model, weld)
     used_wraps = {w["object"] for m in muscles for w in m["wraps"]}
@@ -1134,23 +1136,6 @@ def _weld_mass_displacement(model: OsimModel, weld: CoupledWeld) -> None:
         worst = max(worst, float(np.linalg.norm(d[:3])))
     weld.body_mass = float(body.mass)
     weld.max_mass_center_displacement = worst
-
-
-def _refuse_points_on_dependent(model: OsimModel, muscles: list[dict], coupled: dict) -> None:
-    """A conditional or moving path point of an honoured coupler's (free) dependent
-    coordinate is not followed: refused, naming the muscle and the point."""
-    followed = {dep: c for dep, (c, _, exact) in coupled.items() if not exact}
-    for m in muscles:
-        for p in m["path"]:
-            used = [p["coordinate"]] if p["type"] == "conditional" else (
-                p.get("coordinates") or [])
-            for dep in (x for x in used if x in followed):
-                c = followed[dep]
-                raise ModelBuildError(
-                    f"{Path(model.source).name}: muscle {m['name']}: path point {p['name']} "
-                    f"is a {p['type']} point of {dep}, which {c.label()} makes a function of "
-                    f"{c.independent[0]}; srs-drake does not follow couplers in path points: "
-                    f"leave the muscle out (--muscles) or lock {c.independent[0]} (--lock)")
 
 
 def _emit_chain(joint: Joint, chain: list[Element], parent: str, child: str,

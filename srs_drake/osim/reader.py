@@ -401,6 +401,9 @@ class _Reader:
         gravity = (self.vector(model, "gravity", where, 3) if model.find("gravity") is not None
                    else np.array([0.0, -9.80665, 0.0]))
         bodies = self.read_bodies(model, where)
+        ground = model.find("Ground")
+        if ground is not None:
+            self.read_wrap_objects(ground, GROUND, f"{where}/Ground")
         joints, coordinates = self.read_joints(model, where, bodies)
         muscles = self.read_muscles(model, where, bodies, coordinates)
         markers = self.read_markers(model, where, bodies)

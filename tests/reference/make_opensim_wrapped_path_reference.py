@@ -134,6 +134,9 @@ MODELS = {
     "arm26": {"file": "arm26.osim", "motion": "synthetic"},
     "leg6dof9musc": {"file": "leg6dof9musc.osim", "motion": "synthetic"},
     "subject_walk_scaled": {"file": "subject_walk_scaled.osim", "motion": "moco"},
+    # muscles from ground, a carpal chain moved by four couplers (conditional path points
+    # of coupled coordinates), Schutte1993Muscle_Deprecated
+    "wrist": {"file": "wrist.osim", "motion": "synthetic"},
     "ThoracoscapularShoulderModel": {
         "file": "ThoracoscapularShoulderModel.osim",
         "motion": "synthetic",

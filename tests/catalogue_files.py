@@ -224,6 +224,19 @@ def _models(w: Path) -> None:
                                         os.mkfifo(f / "model.json")))
     (w / "model_empty").mkdir()
 
+    wrapped = REPO / "models" / "rajagopal_leg"
+
+    def wrap_model(name: str, old: str, new: str) -> None:
+        folder = w / name
+        shutil.copytree(wrapped, folder)
+        text = (folder / "muscles.json").read_text()
+        assert old in text, old
+        (folder / "muscles.json").write_text(text.replace(old, new, 1))
+
+    wrap_model("model_wrap_radius", '"radius": 0.', '"radius": -0.')
+    wrap_model("model_wrap_kind", '"kind": "cylinder"', '"kind": "cone"')
+    wrap_model("model_wrap_object", '"object": "Gmax1_at_pelvis_r"', '"object": "Gmax9_r"')
+
 
 COUPLER = """<CoordinateCouplerConstraint name="knee_hip"><isEnforced>{enforced}</isEnforced>
   <coupled_coordinates_function><LinearFunction><coefficients>-0.5 0</coefficients>

@@ -227,3 +227,25 @@ def test_autodiff_vectorized_mixed_poses():
         np.testing.assert_allclose(
             np.vectorize(lambda a: a.value())(length_ad), length, rtol=1e-15, atol=0
         )
+
+
+@pytest.mark.parametrize("quadrant", ["all", "+x", "-y", "+z"])
+@pytest.mark.parametrize("single_wrap", [True, False])
+def test_float_rows_and_array_code_agree(quadrant, single_wrap):
+    """Consistency check of srs-drake's two implementations of the cylinder (both checked
+    against OpenSim above): the plain-float rows (``wrap_cylinder_rows``, what float
+    inputs use) and the array code (what AutoDiffXd inputs use), on 400 random segments
+    around a cylinder of radius 0.05, length 0.2: same decisions, same numbers to 1e-12."""
+    from srs_drake.musculoskeletal.wrapping import _cylinder
+
+    rng = np.random.default_rng(7)
+    P = rng.uniform(-0.2, 0.2, (400, 3))
+    S = rng.uniform(-0.2, 0.2, (400, 3))
+    rows = _cylinder(P, S, 0.05, 0.2, quadrant, single_wrap)
+    array = _cylinder(P, S, 0.05, 0.2, quadrant, single_wrap, float_rows=False)
+    assert np.array_equal(rows.wraps, array.wraps) and np.array_equal(rows.code, array.code)
+    assert rows.wraps.sum() > 20  # the cases wrap
+    w = rows.wraps
+    np.testing.assert_allclose(rows.q[w], array.q[w], atol=1e-12)
+    np.testing.assert_allclose(rows.t[w], array.t[w], atol=1e-12)
+    np.testing.assert_allclose(rows.arc, array.arc, atol=1e-12)

@@ -516,12 +516,19 @@ def wrap_cylinders(P, S, radius, length, quadrant: str = "all",
     return _cylinder(P, S, radius, length, quadrant, bool(single_wrap))
 
 
-def _cylinder(P, S, radius, length, quadrant, single_wrap):
+def _cylinder(P, S, radius, length, quadrant, single_wrap, float_rows: bool = True):
+    """The cylinder wrap of rows ``(n, 3)`` (``wrap_cylinder``'s doc); float rows go to
+    ``wrap_cylinder_rows`` (the same steps in plain floats) unless ``float_rows`` is False,
+    AutoDiffXd rows through the array code below."""
     axis, sign = quadrant_axis_sign(quadrant)
     shape = P.shape[:-1]
     r = np.broadcast_to(np.asarray(radius, dtype=float), shape)
-    r2 = r * r
     half = 0.5 * np.broadcast_to(np.asarray(length, dtype=float), shape)
+    if float_rows and P.dtype != object and S.dtype != object and P.ndim == 2:
+        from srs_drake.musculoskeletal.wrap_cylinder_rows import cylinder_rows
+
+        return cylinder_rows(P, S, r, half, axis, sign, single_wrap)
+    r2 = r * r
     zero = 0.0 * P[..., 0]
     one = zero + 1.0
     p0 = np.stack([zero, zero, zero - 1.0], axis=-1)

@@ -17,6 +17,7 @@ from srs_drake.process_end import (
     CLOSED_PIPE_STATUS,
     ClosedPipeGuard,
     causes,
+    import_drake_with_stop_signals_held,
     install_signal_handlers,
     interrupted,
     stdout_closed,
@@ -529,6 +530,9 @@ def _warning_printer(command: str):
     return show
 
 
+NO_DRAKE_COMMANDS = ("sweep-plot",)  # the others compute with Drake
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``srs-drake``: user errors as one line (exit 2), internal errors as one line with the
     way to see the traceback (exit 1), Ctrl-C as one line (exit 130), SIGTERM and SIGHUP
@@ -557,6 +561,8 @@ def _main(argv: Sequence[str] | None) -> int:
     if extra:  # reported by the command's own parser, with its name
         parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     args.argv = list(sys.argv[1:] if argv is None else argv)  # the manifest's command
+    if args.command not in NO_DRAKE_COMMANDS:
+        import_drake_with_stop_signals_held()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", UserWarning)

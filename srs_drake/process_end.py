@@ -96,6 +96,25 @@ def on_signal(signum: int, frame) -> None:
     results.interrupt(KeyboardInterrupt() if signum == signal.SIGINT else Stopped(signum))
 
 
+def import_drake_with_stop_signals_held() -> None:
+    """Import pydrake (its ``common`` module, which initializes it) with ``STOP_SIGNALS``
+    held: a handler's exception raised inside that initialization makes pydrake log a
+    critical line of its own ("Could not initialize pydrake") beside the run's one line.
+    Held, a signal is delivered as soon as the import is done and ends the run as any
+    other (main thread only; no-op once pydrake is imported)."""
+    import sys
+
+    if "pydrake.common" in sys.modules or (
+            threading.current_thread() is not threading.main_thread()):
+        return
+    held = {getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        import pydrake.common  # noqa: F401
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def install_signal_handlers():
     """Handlers for ``STOP_SIGNALS`` (main thread only; a signal ignored by the parent,
     such as SIGHUP under ``nohup``, stays ignored); returns what restores the previous ones."""

@@ -216,6 +216,7 @@ def test_moment_arms_match_opensim(key):
     np.testing.assert_allclose(arm, ref, rtol=0, atol=5e-9)
 
 
+@pytest.mark.slow  # 1-2 s; the default tests run the same code paths
 def test_moment_arm_is_not_the_length_derivative():
     """For arm26's TRIlonghh (hybrid, its quadrant z) the derivative of the wrapped length
     differs from OpenSim's moment arm by more than a millimetre at some poses."""
@@ -424,6 +425,7 @@ def test_autodiff_one_point_fixed():
     np.testing.assert_allclose(length.derivatives(), full[3:], rtol=0, atol=1e-7)
 
 
+@pytest.mark.slow  # 1-2 s; the default tests run the same code paths
 def test_autodiff_vectorized_mixed_poses():
     """Object arrays over a whole motion (inside, straight, wrapping) give the float values."""
     from pydrake.autodiffutils import AutoDiffXd

@@ -88,7 +88,14 @@ def _record(worst: dict, kind: str, error: float, where) -> None:
         worst[kind] = (error, where)
 
 
-@pytest.mark.parametrize("key", list(MODELS))
+def _params():
+    """The right leg (the built-in rajagopal_leg's import, also checked against the Moco
+    trial's Muscle Analysis in the default run by test_moco_trial) runs in the slow set."""
+    return [pytest.param(k, marks=pytest.mark.slow) if k == "moco_right_leg" else k
+            for k in MODELS]
+
+
+@pytest.mark.parametrize("key", _params())
 def test_lengths_and_moment_arms_match_opensim(imported, key):
     model, ref = imported(key)
     names = list(model.description.muscle_names)
@@ -131,7 +138,7 @@ def test_lengths_and_moment_arms_match_opensim(imported, key):
     assert surfaces <= {kind for group in worst_length for kind in group.split("+")}
 
 
-@pytest.mark.parametrize("key", list(MODELS))
+@pytest.mark.parametrize("key", _params())
 def test_lengthening_speeds_match_opensim(imported, key):
     model, ref = imported(key)
     names = list(model.description.muscle_names)

@@ -371,7 +371,8 @@ def test_a_server_that_answers_otherwise_is_refused_at_once(payload, close, said
                            f"the connection but gave no Dask handshake within "
                            f"{run.ANSWER_SECONDS:g} s")
     else:
-        assert took < 2
+        # at once: well before the answer timeout (a loaded machine takes seconds)
+        assert took < 0.8 * run.ANSWER_SECONDS
         assert message == f"--scheduler {address}: {said}"
 
 

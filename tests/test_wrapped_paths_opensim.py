@@ -88,11 +88,10 @@ def _record(worst: dict, kind: str, error: float, where) -> None:
         worst[kind] = (error, where)
 
 
-def _params():
+def _params(slow=("moco_right_leg",)):
     """The right leg (the built-in rajagopal_leg's import, also checked against the Moco
     trial's Muscle Analysis in the default run by test_moco_trial) runs in the slow set."""
-    return [pytest.param(k, marks=pytest.mark.slow) if k == "moco_right_leg" else k
-            for k in MODELS]
+    return [pytest.param(k, marks=pytest.mark.slow) if k in slow else k for k in MODELS]
 
 
 @pytest.mark.parametrize("key", _params())
@@ -138,7 +137,8 @@ def test_lengths_and_moment_arms_match_opensim(imported, key):
     assert surfaces <= {kind for group in worst_length for kind in group.split("+")}
 
 
-@pytest.mark.parametrize("key", _params())
+# the shoulder's speeds (3 s) in the slow set too: the recorded motion is the Moco subject's
+@pytest.mark.parametrize("key", _params(slow=("moco_right_leg", "shoulder_glenohumeral")))
 def test_lengthening_speeds_match_opensim(imported, key):
     model, ref = imported(key)
     names = list(model.description.muscle_names)

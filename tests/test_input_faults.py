@@ -76,6 +76,7 @@ def _measured(argv: list[str]) -> dict:
     return json.loads(out.stdout)
 
 
+@pytest.mark.slow  # 7-12 s of subprocesses; the readers' own refusals are in the default run
 def test_cli_refuses_a_fifo_a_device_and_a_200_mb_platform_file_quickly(tmp_path, big_file):
     """``srs-drake perturb --platform FILE`` as a subprocess: one error line, within a
     second of the same command's refusal of a missing file (its start-up: imports), and a

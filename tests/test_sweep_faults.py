@@ -187,6 +187,7 @@ def _check_resumed(out, before: dict) -> None:
         assert rows[cell]["seconds"] == row["seconds"]
 
 
+@pytest.mark.slow  # 12-20 s (a lost cluster: the slow set's three sweep-fault tests)
 def test_a_scheduler_killed_mid_sweep_ends_it_and_the_same_command_resumes(
         tmp_path, dask_processes, capfd):
     """SIGKILL of the scheduler after 2 rows are on disk: the sweep ends within 15 s (Dask
@@ -217,7 +218,7 @@ def test_a_scheduler_killed_mid_sweep_ends_it_and_the_same_command_resumes(
     _check_resumed(out, before)
 
 
-@pytest.mark.slow  # 15-35 s; the scheduler-killed test keeps a lost cluster in the default run
+@pytest.mark.slow  # 15-35 s
 @pytest.mark.parametrize("no_worker_seconds", [3.0, pytest.param(None, id="default")])
 def test_every_worker_killed_mid_sweep_ends_it_and_the_same_command_resumes(
         tmp_path, dask_processes, capfd, monkeypatch, no_worker_seconds):

@@ -170,3 +170,49 @@ def test_speeds_are_the_time_derivative_of_lengths(arm26):
     print("\nlargest |speed - dL/dt| / |dL/dt| of wrapped paths: "
           + ", ".join(f"{k} {v:.1e}" for k, v in sorted(other.items())))
     assert checked >= 50
+
+
+def test_a_wrap_object_on_ground_is_where_opensim_puts_it(tmp_path):
+    """Consistency check of the ground frame: the mini model's knee cylinder on the thigh,
+    and the same cylinder on ground where the thigh holds it at hip 0 (the thigh's frame
+    is ground's translated by (0, 1, 0) there), give the quad the same wrapped length at
+    every knee angle (the wrap does engage)."""
+    from catalogue_files import KNEE_CYLINDER, QUAD_WRAP
+    from helpers import mini_osim
+
+    cylinder = KNEE_CYLINDER.replace("<radius>0.015", "<radius>0.03")  # wraps when flexed
+    on_thigh = mini_osim(tmp_path, thigh_wraps=cylinder, path_wraps=QUAD_WRAP)
+    text = on_thigh.read_text()
+    ground = cylinder.replace("<translation>0 -0.4 0</translation>",
+                              "<translation>0 0.6 0</translation>")
+    text = text.replace(cylinder, "").replace(
+        '<BodySet name="bodyset">',
+        f'<Ground name="ground"><WrapObjectSet><objects>{ground}</objects></WrapObjectSet>'
+        '</Ground><BodySet name="bodyset">')
+    on_ground = tmp_path / "ground.osim"
+    on_ground.write_text(text)
+    lengths = []
+    for path, name in ((on_thigh, "thigh"), (on_ground, "ground")):
+        out = tmp_path / name
+        assert main(["import-osim", str(path), "--out", str(out), "--root", "ground"]) == 0
+        meta = json.loads((out / "muscles.json").read_text())
+        assert [w["body"] for w in meta["wrap_objects"]] == [name]
+        model = load_model(out)
+        paths = MusclePaths(model.plant, model.description)
+        context = paths.CreateDefaultContext()
+        row = []
+        for knee in np.linspace(-1.9, 0.1, 9):
+            paths.get_input_port().FixValue(context, _state(
+                model, {"hip_flexion": 0.0, "knee_angle": knee}))
+            row.append(paths.GetOutputPort("mtu_length").Eval(context)[0])
+        lengths.append(row)
+        bare = dataclasses.replace(model.description, wrap_objects=(), muscle_wraps=((),))
+        straight = MusclePaths(model.plant, bare)
+        sc = straight.CreateDefaultContext()
+        unwrapped = []
+        for knee in np.linspace(-1.9, 0.1, 9):
+            straight.get_input_port().FixValue(sc, _state(model, {"hip_flexion": 0.0,
+                                                                  "knee_angle": knee}))
+            unwrapped.append(straight.GetOutputPort("mtu_length").Eval(sc)[0])
+    assert max(np.array(lengths[1]) - np.array(unwrapped)) > 1e-4  # the cylinder engages
+    np.testing.assert_allclose(lengths[1], lengths[0], rtol=0, atol=1e-14)

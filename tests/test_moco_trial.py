@@ -92,7 +92,8 @@ def test_model_info_shows_the_wraps_the_coupling_and_the_approximations(capsys):
     measured sizes (model.json's records, made by the import)."""
     assert main(["model-info", "rajagopal_leg"]) == 0
     out = capsys.readouterr().out
-    assert "knee_angle_r_beta" in out and "follows knee_angle_r" in out
+    (beta,) = [line for line in out.splitlines() if line.startswith("  knee_angle_r_beta ")]
+    assert beta.endswith("follows knee_angle_r (patellofemoral_knee_angle_r_con)")
     assert "wrap objects (21):" in out
     assert "KnExt_at_fem_r             cylinder  on femur_r    recfem_r, vasint_r, vasmed_r" in out
     assert "walker_knee_r is a fixed-axis hinge; child origin within 0.97 mm" in out

@@ -86,11 +86,11 @@ from srs_drake.musculoskeletal.wrapping import (
     NO_WRAP,
     WRAPPED,
     WrapSegment,
-    _as_points,
     _cross,
     _cylinder,
     _dot,
     _dsign,
+    _flat,
     _normalize_or_zero,
     _value,
     quadrant_axis_sign,
@@ -149,16 +149,7 @@ def wrap_torus(
             f"WrapTorus needs 0 < inner_radius < outer_radius (got {ri!r}, {ro!r})"
         )
     quadrant_axis_sign(quadrant)  # validate the name early
-    P, S = _as_points(P, S)
-    lead = P.shape[:-1]
-    res = _torus(P.reshape(-1, 3), S.reshape(-1, 3), ri, ro, quadrant, bool(single_wrap))
-    return WrapSegment(
-        wraps=res.wraps.reshape(lead),
-        code=res.code.reshape(lead),
-        q=res.q.reshape(lead + (3,)),
-        t=res.t.reshape(lead + (3,)),
-        arc=res.arc.reshape(lead),
-    )
+    return _flat(_torus, P, S, ri, ro, quadrant, bool(single_wrap))
 
 
 # ---------------------------------------------------------------------------

@@ -275,13 +275,7 @@ class RigidFit:
     def geometry_correction(self) -> dict:
         """JSON-ready description for ``MusclePaths`` (``corrections.RigidCorrection``)."""
         return {
-            "kind": "rigid",
-            "joint": self.joint,
-            "coordinate": self.coordinate,
-            "direction": "forward" if self.forward else "reverse",
-            "plant_parent": self.plant_parent,
-            "outboard_bodies": list(self.outboard_bodies),
-            "joint_axes": self.joint_axes,
+            **_rigid_correction_header(self),
             "X_parent_offset": self.X_parent_offset.tolist(),
             "X_child_offset": self.X_child_offset.tolist(),
             "plant": {"kind": "hinge", "axis": self.axis.tolist(), "R0": self.R0.tolist(),
@@ -331,13 +325,7 @@ class CoupledWeld:
     def geometry_correction(self) -> dict:
         """JSON-ready description for ``MusclePaths`` (``corrections.RigidCorrection``)."""
         return {
-            "kind": "rigid",
-            "joint": self.joint,
-            "coordinate": self.coordinate,
-            "direction": "forward" if self.forward else "reverse",
-            "plant_parent": self.plant_parent,
-            "outboard_bodies": list(self.outboard_bodies),
-            "joint_axes": self.joint_axes,
+            **_rigid_correction_header(self),
             "coupler": {"constraint": self.constraint, "dependent": self.dependent,
                         "function": self.function.to_dict(),
                         "scale_factor": self.scale_factor},
@@ -357,6 +345,19 @@ class CoupledWeld:
             "note": "welded in the plant at the coupled value at the default pose (its "
                     "inertial effect approximated); exact in the muscle geometry",
         }
+
+
+def _rigid_correction_header(fit) -> dict:
+    """The fields every rigid correction's spec starts with (``RigidFit``, ``CoupledWeld``)."""
+    return {
+        "kind": "rigid",
+        "joint": fit.joint,
+        "coordinate": fit.coordinate,
+        "direction": "forward" if fit.forward else "reverse",
+        "plant_parent": fit.plant_parent,
+        "outboard_bodies": list(fit.outboard_bodies),
+        "joint_axes": fit.joint_axes,
+    }
 
 
 @dataclasses.dataclass

@@ -159,10 +159,12 @@ def _hold(text: str | None) -> tuple[str, ...] | None:
 
 
 def _add_fit(sub) -> None:
-    p = sub.add_parser("fit", help="constant activations that reproduce ID torques",
+    p = sub.add_parser("fit", help="muscle activations that reproduce ID torques",
                        description="The activation problem (SPEC 5): direct collocation for "
-                       "the constant activations that best reproduce a trial's inverse-"
-                       "dynamics torques, with a trade-off sweep over the effort weight.")
+                       "the activations that best reproduce a trial's inverse-dynamics "
+                       "torques, constant over a short window after a perturbation or "
+                       "time-varying over a whole trial, with a trade-off sweep over the "
+                       "effort weight.")
     p.add_argument("--trial", default="synthetic-backward",
                    help="synthetic-forward, synthetic-backward (made by the package's own "
                    "model, SRS on), opensim-forward, opensim-backward (made by OpenSim 4.6, "
@@ -192,13 +194,33 @@ def _add_fit(sub) -> None:
                    "trial")
     p.add_argument("--ik", default=None, metavar="FILE",
                    help="the Inverse Kinematics .mot of a folder trial")
-    p.add_argument("--max-activation", type=float, default=0.3, metavar="A",
-                   help="upper bound of the activations (default 0.3, SPEC 5; the lower bound "
-                   "is each muscle's minimum activation, 0.01)")
-    p.add_argument("--onset", choices=("isometric", "steady"), default="isometric",
-                   help="state at the window's start: isometric fibers (default; quiet "
-                   "standing before a perturbation) or steady tendon force, fibers moving with "
-                   "the MTUs (walking and other moving trials)")
+    p.add_argument("--activations", choices=("constant", "time-varying"),
+                   default="constant",
+                   help="constant: one activation per muscle for the window (default; the "
+                   "first 50-100 ms after a perturbation, windows up to 0.5 s); "
+                   "time-varying: one per muscle and knot (whole trials, windows up to 2 s)")
+    p.add_argument("--mesh-interval", type=float, default=None, metavar="SECONDS",
+                   help="collocation interval (default 0.001 s constant, 0.01 s "
+                   "time-varying)")
+    p.add_argument("--activation-dynamics", action="store_true",
+                   help="time-varying only: excitations as controls through De Groote "
+                   "2016's activation dynamics (15/60 ms); the effort is then of excitations")
+    p.add_argument("--solver", choices=("reduced", "snopt", "ipopt"), default=None,
+                   help="reduced: reduced-space Levenberg-Marquardt, SNOPT certifies the "
+                   "pick (default for constant activations); snopt, ipopt: Drake's solver "
+                   "on the whole DirectCollocation program from a cold start (snopt is the "
+                   "default for time-varying activations)")
+    p.add_argument("--max-activation", type=float, default=None, metavar="A",
+                   help="upper bound of the activations (default 0.3 constant, SPEC 5; 1 "
+                   "time-varying; the lower bound is each muscle's minimum activation, 0.01)")
+    p.add_argument("--onset", choices=("isometric", "steady", "free"), default=None,
+                   help="state at the window's start: isometric fibers (default for constant "
+                   "activations; quiet standing before a perturbation), steady tendon force, "
+                   "fibers moving with the MTUs (walking and other moving trials), or free "
+                   "(default for time-varying activations, as in MocoInverse)")
+    p.add_argument("--identify", choices=("srs_gamma",), default=None,
+                   help="constant activations: also solve for this SRS parameter (bounded "
+                   "[0, 2000]), with a profile of the optimal cost over it")
     p.add_argument("--length-tolerance-mm", type=float, default=0.5, metavar="MM",
                    help="how far the MTU lengths may move from the recording (default 0.5 mm)")
     p.add_argument("--no-srs", action="store_true", help="plain Hill muscles")
@@ -223,6 +245,9 @@ def _run_fit(args) -> int:
                          weight=args.weight, start=args.start,
                          max_activation=args.max_activation, onset=args.onset,
                          length_tolerance_mm=args.length_tolerance_mm,
+                         activations=args.activations, mesh_interval=args.mesh_interval,
+                         activation_dynamics=args.activation_dynamics, solver=args.solver,
+                         identify=args.identify,
                          files={k: v for k, v in files.items() if v} or None)
     outcome = run_fit(request, progress=lambda m: print(f"[srs-drake fit] {m}",
                                                         file=sys.stderr, flush=True))
@@ -234,11 +259,24 @@ def _run_fit(args) -> int:
               f"{len(t.failed)} did not converge"
               + (" (" + ", ".join(f"w = {f.weight:.3g}: {f.status}" for f in t.failed) + ")"
                  if t.failed else "") + f"; pick certified in {t.pick_seconds:.3f} s")
-    snopt_words = (f"SNOPT exit {s.snopt.exit_code} ({s.snopt.exit_message}), "
-                   f"{s.snopt.major_iterations} major iterations" if s.snopt else "uncertified")
-    print(f"trial {outcome.trial.label}: weight {s.weight:.4g}, {s.status}: reduced space "
-          f"{s.reduced_status} in {s.reduced_iterations} iterations, {snopt_words}; "
-          f"{s.solve_seconds:.3f} s for this point")
+    if s.solver == "reduced":
+        snopt_words = (f"SNOPT exit {s.snopt.exit_code} ({s.snopt.exit_message}), "
+                       f"{s.snopt.major_iterations} major iterations" if s.snopt
+                       else "uncertified")
+        print(f"trial {outcome.trial.label}: weight {s.weight:.4g}, {s.status}: reduced space "
+              f"{s.reduced_status} in {s.reduced_iterations} iterations, {snopt_words}; "
+              f"{s.solve_seconds:.3f} s for this point")
+    else:
+        r = s.report
+        started = "from the cold start" if s.start == "cold" else f"started at {s.start}"
+        print(f"trial {outcome.trial.label}: weight {s.weight:.4g}, {s.status}: {r.solver} "
+              f"{started}, exit {r.exit_code} ({r.exit_message}), "
+              f"{r.major_iterations} iterations; {s.solve_seconds:.3f} s for this point")
+    if s.identified:
+        ident = s.identified
+        print(f"identified srs_gamma {ident['srs_gamma']:.4g} (interval "
+              f"{ident['srs_gamma_interval'][0]:.4g} to {ident['srs_gamma_interval'][1]:.4g}, "
+              f"cost within {ident['interval_fraction']:g} of its minimum)")
     print("torque RMSE [N m]: " + ", ".join(
         f"{c} {v:.4f}" for c, v in zip(outcome.trial.coordinates, s.rmse))
           + f", mean {float(np.mean(s.rmse)):.4f}")

@@ -24,19 +24,31 @@ _EXIT = re.compile(r"SNOPT[A-Z]? EXIT\s+(\d+)\s+--\s+(.*)")
 
 
 @dataclasses.dataclass(frozen=True)
-class SnoptReport:
-    """What SNOPT said about one solve."""
+class SolverReport:
+    """What a solver said about one solve (SNOPT here, IPOPT in ``srs_drake.ipopt``)."""
 
     success: bool  # Drake's MathematicalProgramResult.is_success()
     status: str  # Drake's SolutionResult name
-    exit_code: int  # SNOPT's INFO (1: optimality conditions satisfied)
-    exit_message: str  # SNOPT's EXIT line, e.g. "finished successfully"
-    major_iterations: int | None  # None if the print file did not say
-    minor_iterations: int | None
+    exit_code: int  # SNOPT's INFO (1: optimality conditions satisfied); IPOPT's status
+    exit_message: str  # the solver's EXIT line, e.g. "finished successfully"
+    major_iterations: int | None  # SNOPT's major / IPOPT's iterations; None if unreported
+    minor_iterations: int | None  # SNOPT's minor iterations; None for IPOPT
     seconds: float  # wall time of the Solve call
+    solver: str = "SNOPT"
+
+    @property
+    def optimal(self) -> bool:
+        """The solver's own optimality verdict, stricter than Drake's success: SNOPT's
+        INFO 1 ("optimality conditions satisfied"; Drake also reports INFO 3, "requested
+        accuracy could not be achieved", as success), IPOPT's status 0 ("Solve_Succeeded";
+        Drake also accepts 1, "Solved_To_Acceptable_Level")."""
+        return self.success and self.exit_code == (1 if self.solver == "SNOPT" else 0)
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return {**dataclasses.asdict(self), "optimal": self.optimal}
+
+
+SnoptReport = SolverReport
 
 
 def solve(prog, guess: np.ndarray, settings: tuple = ()):

@@ -33,6 +33,7 @@ from srs_drake.muscle.table import builtin_muscles
 from srs_drake.stretch import StretchProtocol, run_stretch_protocol, summarize
 from srs_drake.stretch_output import write_stretch_outputs
 from srs_drake.study_plan import FULL, QUICK, StudyPlan
+from srs_drake.study_whole_trials import identified_gamma_section, whole_trials_section
 
 
 @dataclass(frozen=True)
@@ -60,9 +61,10 @@ class StudyOptions:
 def study_steps(plan: StudyPlan = FULL) -> int:
     """The number of progress steps of a study: stretch tests, perturbation cells, fits,
     the example trade-off, figure-5 chain simulations, the sensitivity sweep, the balance
-    runs and bisection rounds, and walking fits."""
+    runs and bisection rounds, walking fits, whole-trial fits and gain identifications."""
     return (2 + len(plan.perturbation_cells()) + plan.fits() + 1 + plan.chain_runs() + 1
-            + len(plan.balance_runs()) + _bisection_rounds(plan) + len(plan.walking_srs))
+            + len(plan.balance_runs()) + _bisection_rounds(plan) + len(plan.walking_srs)
+            + len(plan.whole_walking_srs) + 1 + len(plan.fit_trials))
 
 
 def _bisection_rounds(plan: StudyPlan) -> int:
@@ -647,7 +649,8 @@ def _walking_section(opts: StudyOptions, progress) -> tuple[list[str], list[dict
     coords = first.trial.coordinates
     table = ["| model | weight (pick) | " + " | ".join(f"RMSE {c} [N m]" for c in coords)
              + " | mean RMSE [N m] | muscles on a bound (at "
-             f"{first.request.max_activation:g} / at {first.request.length_tolerance_mm:g} mm) |",
+             f"{first.problem.options.max_activation:g} / at "
+             f"{first.request.length_tolerance_mm:g} mm) |",
              "|" + "---|" * (4 + len(coords))]
     for r in rows:
         table.append(f"| {'SRS' if r['srs'] else 'no SRS'} | {r['weight']:.3g} | "
@@ -744,6 +747,8 @@ def run_study(opts: StudyOptions) -> Path:
         sensitivity_lines, sensitivity_numbers = _sensitivity_section(opts, progress)
         balance_lines, balance_numbers = _balance_section(opts, progress)
         walking_lines, walking_rows = _walking_section(opts, progress)
+        whole_lines, whole_numbers = whole_trials_section(opts, progress)
+        gamma_lines, gamma_rows = identified_gamma_section(opts, outcomes, progress)
     claims_lines, claims_rows = _claims_section(opts, stretch_numbers, perturb_rows, fit_rows,
                                                 balance_numbers)
     v = provenance.versions()
@@ -770,6 +775,8 @@ def run_study(opts: StudyOptions) -> Path:
         *sensitivity_lines,
         *balance_lines,
         *walking_lines,
+        *whole_lines,
+        *gamma_lines,
         f"Total wall time: {time.perf_counter() - start:.1f} s.",
         "",
     ]
@@ -781,6 +788,8 @@ def run_study(opts: StudyOptions) -> Path:
                                                "sensitivity": sensitivity_numbers,
                                                "balance": balance_numbers,
                                                "walking": walking_rows,
+                                               "whole_trials": whole_numbers,
+                                               "identified_srs_gamma": gamma_rows,
                                                "paper_claims": claims_rows,
                                                "plan": dataclasses.asdict(plan),
                                                "curve_set": DEFAULT_CURVE_SET, "versions": v,

@@ -44,6 +44,8 @@ class StudyPlan:
     gain_tolerance: float = 1.0 / 64.0
     delay_tolerance: float = 0.005
     walking_srs: tuple[bool, ...] = (False, True)
+    whole_walking_srs: tuple[bool, ...] = (False, True)
+    whole_walking_window: float = 0.5  # s of the walking stance fitted time-varying
     bisection_workers: int | None = None
     """Where the bisections run: None, on a local Dask cluster (the sweep's); 0, in this
     process (the quick plan: its sensitivity sweep already runs on a cluster)."""
@@ -88,7 +90,9 @@ class StudyPlan:
                 f"{self.sensitivity_cells()}; balance runs {len(self.balance_runs())} of "
                 f"{self.balance_duration:g} s, bisections to {self.gain_tolerance:.3g} in gain "
                 f"scale and {self.delay_tolerance * 1e3:g} ms in delay; walking fits "
-                f"{len(self.walking_srs)}")
+                f"{len(self.walking_srs)}; whole-trial fits {len(self.whole_walking_srs)} of "
+                f"{self.whole_walking_window * 1e3:g} ms walking and 1 balance response; SRS "
+                f"gain identified on {len(self.fit_trials)} trials")
 
 
 FULL = StudyPlan("full")
@@ -107,5 +111,7 @@ QUICK = StudyPlan(
     gain_tolerance=0.5,
     delay_tolerance=0.1,
     walking_srs=(True,),
+    whole_walking_srs=(True,),
+    whole_walking_window=0.1,
     bisection_workers=0,
 )

@@ -278,7 +278,11 @@ def test_recovery_and_consistency(backward):
     own model): manufactured trial (forward simulation at known activations, SRS on): the SRS
     fit with
     w = 0 recovers the torques within 1 % RMS, and forward-simulating the muscles at the found
-    activations along the optimized MTU lengths reproduces the collocation within 1 %."""
+    activations along the optimized MTU lengths reproduces the collocation within 1 %. The
+    activations within 8 %: at w = 0 they trade with the MTU offsets along a flat valley
+    (optimal costs about 1e-13, optima up to 0.85 mm of offset apart, issue 20's
+    multistart measurements), so the point found depends on the start (7 % from the cold
+    start on the one active muscle farthest off)."""
     outcome = run_fit(FitRequest(trial="synthetic-backward", weight=0.0))
     s = outcome.solution
     assert s.status == "converged" and s.snopt.success
@@ -286,7 +290,7 @@ def test_recovery_and_consistency(backward):
     assert np.sqrt(np.mean((s.torques - s.id_torques) ** 2)) < 0.01 * rms_id
     true = np.array([backward.meta["true_activations"][m] for m in backward.muscles])
     active = true > 0.02
-    np.testing.assert_allclose(s.activations[active], true[active], rtol=0.05)
+    np.testing.assert_allclose(s.activations[active], true[active], rtol=0.08)
     assert outcome.consistency["tendon_force_relative_rms"] < 0.01
     assert outcome.consistency["torque_relative_rms"] < 0.01
 
@@ -575,7 +579,7 @@ def test_walking_folder_as_opensim_writes_it(tmp_path, capsys):
 
     trial = load_opensim_trial(WALKING_DIR, describe("subject01_leg3d").muscle_names,
                                load_model("subject01_leg3d").free_coordinates())
-    assert trial.time.size == 25  # the ID grid
+    assert trial.time.size == 49  # the ID grid: 0.6-1.4 s at 60 Hz
     generic = length_mismatch(trial, load_model("leg3d"))
     subject = length_mismatch(trial, load_model("subject01_leg3d"))
     assert sum(v > 2e-3 for v in generic.values()) > 30

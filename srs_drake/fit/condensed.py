@@ -51,7 +51,8 @@ class March:
     F: np.ndarray  # (M, N) normalized tendon force at the knots
     dF: np.ndarray  # (M, N)  # noqa: N815 (the symbol of the equations)
     lref: np.ndarray  # (N,) m
-    S: np.ndarray  # (M, N, 2): dF~T/d(a), dF~T/d(offset in mm)
+    S: np.ndarray  # (M, N, P): dF~T/d(theta); constant: theta = (a, offset in mm), P = 2;
+    # time-varying: theta = (a_0 .. a_M-1, offset in mm), P = M + 1
     a: np.ndarray = None
     offset_mm: np.ndarray = None
 
@@ -69,10 +70,15 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     lmt = problem.lmt_rec[:M] + MM * offset_mm[None, :]
     vmt = problem.vmt_rec[:M]
     kT, lTs = p.tendon_stiffness, p.tendon_slack_length
+    varying = np.ndim(a) == 2  # (M, N): an activation per knot
+    A = a[:M] if varying else np.broadcast_to(a, (M, N))
+    P = M + 1 if varying else 2
+    theta = _theta(a, offset_mm)
+    a = A[0]  # the onset activation (the SRS element's)
     F = np.zeros((M, N))
     dF = np.zeros((M, N))
-    S = np.zeros((M, N, 2))
-    D = np.zeros((M, N, 2))
+    S = np.zeros((M, N, P))
+    D = np.zeros((M, N, P))
 
     # Knot 0, the reference captured there (Newton from the previous march when there is
     # one). Isometric onset: static equilibrium, the tendon stretching with the MTU.
@@ -93,26 +99,28 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
     G_a = r.d_activation + r.d_onset_activation
     G_off = MM * (r.d_mtu_length + r.d_reference * dlM_dl)
     S[0, :, 0] = -G_a / G_F
-    S[0, :, 1] = -G_off / G_F
+    S[0, :, -1] = -G_off / G_F
     D[0] = np.broadcast_to(rate_slope, (N,))[:, None] * S[0]
-    L = np.stack([dlM_dF * S[0, :, 0], dlM_dF * S[0, :, 1] + MM * dlM_dl], axis=1)
+    L = dlM_dF[:, None] * S[0]
+    L[:, -1] += MM * dlM_dl
     F[0], dF[0] = F0, dF0
+    a_saved = (A.copy() if varying else a.copy())
 
     if previous is not None and M > 1:
-        shift = np.stack([a - previous.a, offset_mm - previous.offset_mm], axis=1)
+        shift = theta - _theta(previous.a, previous.offset_mm)
         predicted = previous.F[:M] + np.einsum("jnt,nt->jn", previous.S[:M], shift)
         predicted[0] = F0
-        solved = _newton_all_knots(predicted, dF0, lmt, vmt, a, pv, h)
+        solved = _newton_all_knots(predicted, dF0, lmt, vmt, A[1:], pv, h)
         if solved is not None:
             F, dF, r = solved
-            _sensitivities(S, D, L, h, MM, lambda j: _row(r, j - 1))
-            return March(F, dF, lref, S, a.copy(), offset_mm.copy())
+            _sensitivities(S, D, L, h, MM, lambda j: _row(r, j - 1), varying)
+            return March(F, dF, lref, S, a_saved, offset_mm.copy())
     partials = [None] * M
     for j in range(1, M):
         Fj = F[j - 1] + h * dF[j - 1] if previous is None else predicted[j]
         for _ in range(NEWTON_ITERATIONS):
             dFj = 2.0 * (Fj - F[j - 1]) / h - dF[j - 1]
-            r = mechanics.implicit_residual(Fj, dFj, lmt[j], vmt[j], a, pv)
+            r = mechanics.implicit_residual(Fj, dFj, lmt[j], vmt[j], A[j], pv)
             slope = r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h)
             step = r.residual / slope
             Fj = Fj - step
@@ -122,13 +130,56 @@ def march(problem, a: np.ndarray, offset_mm: np.ndarray, previous: March | None 
                 dFj = 2.0 * (Fj - F[j - 1]) / h - dF[j - 1]
                 break
         else:
-            worst = int(np.argmax(np.abs(step)))
-            raise MarchError(f"Newton's method did not converge at knot {j} for muscle "
-                             f"{problem.trial.muscles[worst]}")
+            Fj = _bisect_knot(F[j - 1], dF[j - 1], lmt[j], vmt[j], A[j], pv, h)
+            if Fj is None:
+                worst = int(np.argmax(np.abs(step)))
+                raise MarchError(f"Newton's method did not converge at knot {j} for muscle "
+                                 f"{problem.trial.muscles[worst]}")
+            dFj = 2.0 * (Fj - F[j - 1]) / h - dF[j - 1]
+            r = mechanics.implicit_residual(Fj, dFj, lmt[j], vmt[j], A[j], pv)
         partials[j] = r
         F[j], dF[j] = Fj, dFj
-    _sensitivities(S, D, L, h, MM, lambda j: partials[j])
-    return March(F, dF, lref, S, a.copy(), offset_mm.copy())
+    _sensitivities(S, D, L, h, MM, lambda j: partials[j], varying)
+    return March(F, dF, lref, S, a_saved, offset_mm.copy())
+
+
+def _theta(a: np.ndarray, offset_mm: np.ndarray) -> np.ndarray:
+    """The march's parameters per muscle, (N, P): (a, offset) or (a_0 .. a_M-1, offset)."""
+    if np.ndim(a) == 2:
+        return np.column_stack([np.asarray(a).T, offset_mm])
+    return np.stack([a, offset_mm], axis=1)
+
+
+BRACKET = (0.0, 5.0)  # normalized tendon force: the program's bounds
+
+
+def _bisect_knot(F_prev, dF_prev, lmt, vmt, a, pv, h, iterations: int = 60):
+    """Knot j's force balance by bisection on ``F~T_j`` in ``BRACKET``, every muscle at
+    once, then Newton to polish: the fallback when Newton alone does not converge (a poor
+    first guess where the fiber velocity changes fast). The residual falls as ``F~T_j``
+    rises (a larger tendon force leaves less to the fiber and, through the collocated rate,
+    shortens it faster), so a sign change brackets the root. None if there is none."""
+    def r_of(F):
+        return mechanics.implicit_residual(F, 2.0 * (F - F_prev) / h - dF_prev, lmt, vmt, a,
+                                           pv, slope_only=True)
+
+    lo = np.full_like(F_prev, BRACKET[0])
+    hi = np.full_like(F_prev, BRACKET[1])
+    r_lo, r_hi = r_of(lo).residual, r_of(hi).residual
+    if not (np.all(r_lo >= 0.0) and np.all(r_hi <= 0.0)):
+        return None
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        positive = r_of(mid).residual > 0.0
+        lo, hi = np.where(positive, mid, lo), np.where(positive, hi, mid)
+    F = 0.5 * (lo + hi)
+    for _ in range(NEWTON_ITERATIONS):
+        r = r_of(F)
+        step = r.residual / (r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h))
+        F = F - step
+        if np.max(np.abs(step)) < NEWTON_TOLERANCE:
+            return F
+    return None
 
 
 def _row(r: mechanics.ImplicitResidual, j: int) -> mechanics.ImplicitResidual:
@@ -136,15 +187,24 @@ def _row(r: mechanics.ImplicitResidual, j: int) -> mechanics.ImplicitResidual:
     return mechanics.ImplicitResidual(*(None if f is None else f[j] for f in r))
 
 
-def _sensitivities(S, D, L, h, MM, partials_at) -> None:
+def _sensitivities(S, D, L, h, MM, partials_at, varying: bool = False) -> None:
     """Fill ``S[j]`` (and ``D[j]``, d dF~T_j) for j >= 1 by the implicit-function
     theorem on knot j's force balance, given ``S[0]``, ``D[0]`` and ``L`` (the
-    reference fiber length's sensitivity)."""
+    reference fiber length's sensitivity). ``varying``: the parameters are the knots'
+    activations and the offset (``March.S``); knot j's balance depends directly on its
+    own activation, on the onset activation a_0 (the SRS element) and on the offset."""
     for j in range(1, S.shape[0]):
         r = partials_at(j)
         slope = r.d_tendon_force + r.d_tendon_force_rate * (2.0 / h)
         history = r.d_tendon_force_rate[:, None] * (-2.0 * S[j - 1] / h - D[j - 1])
-        direct = np.stack([r.d_activation + r.d_onset_activation, MM * r.d_mtu_length], axis=1)
+        if varying:
+            direct = np.zeros_like(S[j])
+            direct[:, j] = r.d_activation
+            direct[:, 0] += r.d_onset_activation
+            direct[:, -1] = MM * r.d_mtu_length
+        else:
+            direct = np.stack([r.d_activation + r.d_onset_activation, MM * r.d_mtu_length],
+                              axis=1)
         S[j] = -(history + direct + r.d_reference[:, None] * L) / slope[:, None]
         D[j] = 2.0 * (S[j] - S[j - 1]) / h - D[j - 1]
 

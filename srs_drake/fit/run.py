@@ -15,7 +15,14 @@ from srs_drake import provenance
 from srs_drake.errors import SrsDrakeError, shown
 from srs_drake.fit import consistency as muscle_simulation
 from srs_drake.fit.consistency import simulate_muscles
-from srs_drake.fit.problem import ActivationProblem, FitOptions, FitSolution
+from srs_drake.fit.problem import (
+    IDENTIFIABLE,
+    SOLVERS,
+    ActivationProblem,
+    FitOptions,
+    FitSolution,
+)
+from srs_drake.fit.response_trial import FEEDBACK_TRIAL_NAMES
 from srs_drake.fit.synthetic import TRIAL_NAMES, synthetic_trial
 from srs_drake.fit.tradeoff import TradeOff, sweep
 from srs_drake.fit.trial import Trial, load_opensim_trial
@@ -33,10 +40,27 @@ class FitRequest:
     weight: float | None = None  # None: trade-off sweep
     check_consistency: bool = True
     start: float | None = None  # s in the trial's time; None: its first sample
-    max_activation: float = 0.3  # SPEC 5
-    onset: str = "isometric"  # or "steady" (FitOptions)
+    max_activation: float | None = None  # None: 0.3 constant (SPEC 5), 1 time-varying
+    onset: str | None = None  # None: isometric constant, free time-varying (FitOptions)
     length_tolerance_mm: float = 0.5  # SPEC 5: |lMT - recorded lMT| bound
     files: dict | None = None  # explicit trial files: id, lengths, moment_arms (list), ik
+    activations: str = "constant"  # or "time-varying"
+    mesh_interval: float | None = None  # s; None: the form's default (FitOptions)
+    activation_dynamics: bool = False
+    solver: str | None = None  # None: "reduced" constant, "snopt" time-varying
+    identify: str | None = None  # "srs_gamma": solved for with constant activations
+
+    @property
+    def resolved_solver(self) -> str:
+        if self.solver is not None:
+            return self.solver
+        return "snopt" if self.activation_dynamics or self.onset == "free" else "reduced"
+
+    @property
+    def resolved_onset(self) -> str:
+        if self.onset is not None:
+            return self.onset
+        return "isometric" if self.activations == "constant" else "steady"
 
 
 @dataclasses.dataclass
@@ -52,6 +76,13 @@ class FitOutcome:
 @lru_cache(maxsize=8)
 def _synthetic(name: str, model: str, duration: float) -> Trial:
     return synthetic_trial(name, model=model, duration=duration)
+
+
+@lru_cache(maxsize=4)
+def _feedback(name: str, duration: float) -> Trial:
+    from srs_drake.fit.response_trial import feedback_response_trial, feedback_trial_direction
+
+    return feedback_response_trial(feedback_trial_direction(name), duration=duration)
 
 
 def fit_coordinates(description: ModelDescription) -> tuple[str, ...]:
@@ -74,8 +105,8 @@ def opensim_trial_folder(name: str) -> Path:
 WALKING_TRIALS = {"subject01-walk": ("subject01_walk1", "subject01_leg3d"),
                   "moco-walk": ("moco_walk_right_stance", "rajagopal_leg")}
 """Built-in real data, as OpenSim's tools write it, each with its model (second item):
-OpenSim's Gait2392 example subject01, walking trial 1, 0.8-1.2 s (right-leg stance); OpenSim
-Moco's 3-D walking example, 0.48-0.88 s (right-leg stance)."""
+OpenSim's Gait2392 example subject01, walking trial 1, 0.6-1.4 s (the right leg's stance);
+OpenSim Moco's 3-D walking example, 0.48-0.88 s (right-leg stance), with its EMG."""
 WALKING_LABELS = {"subject01-walk": "subject01 walking (Gait2392 example, OpenSim 4.6)",
                   "moco-walk": "Moco 3-D walking example, right stance (OpenSim 4.6)"}
 
@@ -118,18 +149,67 @@ def load_trial(request: FitRequest, description: ModelDescription) -> Trial:
         request = dataclasses.replace(request, trial=str(data_folder(folder)))
         trial = _load_folder(request, description)
         trial.name = label
+        emg = load_emg(data_folder(folder), trial.muscles)
+        if emg is not None:
+            trial.meta["emg"] = emg
         trial.meta["torque_label"] = "inverse dynamics (OpenSim, walking)"
         return trial
+    if request.trial in FEEDBACK_TRIAL_NAMES:
+        if description.name != "standing2d":
+            raise SrsDrakeError(f"the feedback-response trials are of the standing2d model, "
+                                f"not {description.name!r}")
+        return _feedback(request.trial, round(max(0.1, request.window) + (request.start or 0.0),
+                                              3))
     if request.trial in TRIAL_NAMES:
         if description.name not in ("standing2d", "leg3d"):
             raise SrsDrakeError(f"synthetic trials exist for the built-in models, not "
                                 f"{description.name!r}; give a folder of OpenSim files")
         return _synthetic(request.trial, description.name, max(0.1, request.window))
     if input_status(request.trial, "trial folder") is None and not request.files:
-        builtin = ", ".join([*TRIAL_NAMES, *OPENSIM_TRIALS, *WALKING_TRIALS])
+        builtin = ", ".join([*TRIAL_NAMES, *OPENSIM_TRIALS, *WALKING_TRIALS,
+                             *FEEDBACK_TRIAL_NAMES])
         raise SrsDrakeError(f"--trial {request.trial}: neither a built-in trial ({builtin}) "
                             "nor a folder of OpenSim trial files")
     return _load_folder(request, description)
+
+
+def load_emg(folder: Path, muscles) -> dict | None:
+    """The EMG beside a built-in trial (``electromyography.sto`` with ``emg_muscles.json``,
+    which model muscles each channel stands for; see the folder's README): {"time",
+    "channels": {muscle: envelope}, "by_channel": {channel: [muscles]}, "basis"}; None
+    when the folder has none."""
+    import json
+
+    mapping_file = Path(folder) / "emg_muscles.json"
+    if not mapping_file.exists():
+        return None
+    from srs_drake.fit.opensim_files import read_table
+
+    mapping = json.loads(mapping_file.read_text())
+    table = read_table(Path(folder) / mapping["emg_file"], require_in_degrees=False,
+                       what="EMG table")
+    channels, by_channel = {}, {}
+    for channel, names in mapping["channels"].items():
+        kept = [m for m in names if m in muscles]
+        if kept and table.has(channel):
+            by_channel[channel] = kept
+            for m in kept:
+                channels[m] = table.column(channel)
+    return {"time": table.time, "channels": channels, "by_channel": by_channel,
+            "basis": mapping.get("basis", {})}
+
+
+def emg_correlations(s: FitSolution, emg: dict, muscles) -> dict[str, dict]:
+    """Per EMG channel, Pearson r between its envelope (resampled onto the knots) and the
+    mean fitted activation of the muscles it stands for (time-varying fits)."""
+    out = {}
+    index = {m: i for i, m in enumerate(muscles)}
+    for channel, names in emg["by_channel"].items():
+        envelope = np.interp(s.times, emg["time"], emg["channels"][names[0]])
+        fitted = s.activations[:, [index[m] for m in names]].mean(axis=1)
+        r = float(np.corrcoef(envelope, fitted)[0, 1]) if np.std(fitted) > 0 else float("nan")
+        out[channel] = {"muscles": names, "r": r, "basis": emg["basis"].get(channel, "")}
+    return out
 
 
 def _load_folder(request: FitRequest, description: ModelDescription) -> Trial:
@@ -144,7 +224,7 @@ def _load_folder(request: FitRequest, description: ModelDescription) -> Trial:
 def consistency_check(problem: ActivationProblem, solution: FitSolution) -> dict:
     """Forward-simulate the muscles along the optimized MTU lengths at the found
     activations and compare with the collocation's tendon forces and torques."""
-    steady = problem.options.onset == "steady"
+    steady = problem.options.onset in ("steady", "free")  # start from the collocation
     accuracy = muscle_simulation.ACCURACY
     forces = simulate_muscles(
         problem.p, solution.activations, solution.times, solution.mtu_length,
@@ -173,8 +253,23 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
     options = FitOptions(window=request.window, srs=request.srs,
                          tendon_stiffness_scale=request.tendon_stiffness_scale,
                          start=request.start, max_activation=request.max_activation,
-                         onset=request.onset,
-                         mtu_length_tolerance=request.length_tolerance_mm * 1e-3)
+                         onset=request.resolved_onset,
+                         mtu_length_tolerance=request.length_tolerance_mm * 1e-3,
+                         activations=request.activations, knot_interval=request.mesh_interval,
+                         activation_dynamics=request.activation_dynamics)
+    solver = request.resolved_solver
+    if solver not in SOLVERS:
+        raise SrsDrakeError(f"unknown solver {solver!r}; use {', '.join(SOLVERS)}")
+    if solver == "reduced" and (options.activation_dynamics or options.onset == "free"):
+        raise SrsDrakeError("--solver reduced has no activation dynamics and needs an "
+                            "isometric or steady onset; use snopt or ipopt")
+    if request.identify is not None:
+        if request.identify not in IDENTIFIABLE:
+            raise SrsDrakeError(f"--identify {request.identify}: unknown parameter; use "
+                                f"{', '.join(IDENTIFIABLE)}")
+        if options.time_varying or not request.srs:
+            raise SrsDrakeError(f"--identify {request.identify} needs constant activations "
+                                "and the SRS model (no --no-srs)")
     description = load_model_description(request.model)
     from srs_drake.musculoskeletal.plant import load_model
 
@@ -187,11 +282,16 @@ def run_fit(request: FitRequest, progress=None) -> FitOutcome:
 
         problem.warnings.extend(check_trial_against_model(trial, load_model(request.model)))
     if request.weight is None:
-        tradeoff = sweep(problem, progress=progress)
+        tradeoff = sweep(problem, progress=progress, solver=solver)
         solution = tradeoff.chosen
     else:
         tradeoff = None
-        solution = problem.solve(request.weight)
+        solution = problem.solve(request.weight, solver=solver)
+    if request.identify is not None:
+        from srs_drake.fit.identify import identify
+
+        solution = identify(problem, solution, request.identify, solver=solver,
+                            progress=progress)
     consistency = consistency_check(problem, solution) if request.check_consistency else None
     return FitOutcome(request, trial, problem, solution, tradeoff, consistency)
 
@@ -216,12 +316,17 @@ def active_bounds(outcome: FitOutcome) -> dict[str, list[str]]:
     a_max = problem.options.max_activation
     tol_mm = problem.options.mtu_length_tolerance * 1e3
     out: dict[str, list[str]] = {}
+    a = s.activations if s.activations.ndim == 2 else s.activations[None, :]
+    knots = a.shape[0]
     for i, m in enumerate(outcome.trial.muscles):
         found = []
-        if s.activations[i] <= a_min[i] + BOUND_TOLERANCE:
-            found.append(f"activation at its minimum {a_min[i]:g}")
-        if s.activations[i] >= a_max - BOUND_TOLERANCE:
-            found.append(f"activation at the maximum {a_max:g}")
+        low = int(np.sum(a[:, i] <= a_min[i] + BOUND_TOLERANCE))
+        high = int(np.sum(a[:, i] >= a_max - BOUND_TOLERANCE))
+        where = (lambda n: "") if knots == 1 else (lambda n: f" at {n} of {knots} knots")
+        if low:
+            found.append(f"activation at its minimum {a_min[i]:g}{where(low)}")
+        if high:
+            found.append(f"activation at the maximum {a_max:g}{where(high)}")
         if s.mtu_offset_mm[i] >= tol_mm - BOUND_TOLERANCE:
             found.append(f"MTU length +{tol_mm:g} mm from the recording")
         if s.mtu_offset_mm[i] <= -tol_mm + BOUND_TOLERANCE:
@@ -252,8 +357,17 @@ def summary(outcome: FitOutcome) -> dict:
         "curve_set": outcome.problem.p.curve_set,
         "status": s.status,
         "solver": s.solver_report(),
+        "activations_form": outcome.problem.options.activations,
+        "activation_dynamics": outcome.problem.options.activation_dynamics,
+        "mesh_interval_s": outcome.problem.h,
+        "effort_term": (("integral of sum e^2 dt (excitations)" if s.excitations is not None
+                    else "integral of sum a^2 dt") if s.time_varying else "sum a^2"),
+        "srs_onset": ("the SRS element scales with the activation at the window's start and "
+                      "its reference is the fiber length there, as in the forward "
+                      "simulations (SPEC 2.3)") if outcome.request.srs else None,
         "mean_activation": float(np.mean(s.activations)),
-        "activations": dict(zip(trial.muscles, s.activations.tolist())),
+        "activations": dict(zip(trial.muscles, (s.activations.mean(axis=0) if s.time_varying
+                                                else s.activations).tolist())),
         "mtu_length_offsets_mm": dict(zip(trial.muscles, s.mtu_offset_mm.tolist())),
         "min_tendon_force_N": dict(zip(trial.muscles, s.min_tendon_force.tolist())),
         "bounds": {"activation": [float(np.min(outcome.problem.p.min_activation)),
@@ -267,6 +381,18 @@ def summary(outcome: FitOutcome) -> dict:
         "effort": s.effort,
         "consistency": outcome.consistency,
     }
+    if s.time_varying:
+        out["activations"] = {"mean": out["activations"],
+                              "max": dict(zip(trial.muscles, s.activations.max(axis=0).tolist())),
+                              "file": "activations.csv (time and one column per muscle)"}
+    if s.identified:
+        out["identified"] = {k: v for k, v in s.identified.items() if k != "profile"}
+        out["identified"]["profile_file"] = "srs_gamma_profile.csv"
+    if s.time_varying and trial.meta.get("emg"):
+        out["emg_correlation"] = emg_correlations(s, trial.meta["emg"], trial.muscles)
+    truth = trial.meta.get("true_activations_over_time")
+    if s.time_varying and truth is not None:
+        out["true_activations_rms_error"] = _rms_against_truth(s, truth, trial.muscles)
     if outcome.tradeoff:
         t = outcome.tradeoff
         # Counts by what each solver did (tradeoff module doc): every point's reduced-space
@@ -282,6 +408,16 @@ def summary(outcome: FitOutcome) -> dict:
     if "true_activations" in trial.meta:
         out["true_activations"] = trial.meta["true_activations"]
     return out
+
+
+def _rms_against_truth(s: FitSolution, truth: dict, muscles) -> dict:
+    """Per muscle, the RMS difference over the knots between the fitted activations and the
+    simulation's (a consistency check: the trial was made by the package's own model)."""
+    t, a = np.asarray(truth["time"]), np.asarray(truth["activations"])
+    ref = np.column_stack([np.interp(s.times, t, a[:, n]) for n in range(a.shape[1])])
+    rms = np.sqrt(np.mean((s.activations - ref) ** 2, axis=0))
+    return {"kind": "consistency check (trial made by the package's own model)",
+            **dict(zip(muscles, rms.tolist())), "max": float(rms.max())}
 
 
 def _cell(value):
@@ -339,6 +475,63 @@ def tradeoff_figure(tradeoff: TradeOff, title: str) -> Figure:
     return fig
 
 
+def activations_figure(outcome: FitOutcome) -> Figure:
+    """Fitted activations over time, one panel per muscle (EMG beside where the trial has
+    it: ``trial.meta["emg"]`` = {"time", "channels": {muscle: envelope}})."""
+    s, trial = outcome.solution, outcome.trial
+    n = len(trial.muscles)
+    cols = min(n, 6)
+    rows = int(np.ceil(n / cols))
+    fig = Figure(figsize=(2.6 * cols, 1.9 * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False)).ravel()
+    emg = trial.meta.get("emg") or {}
+    truth = trial.meta.get("true_activations_over_time")
+    t = s.times
+    for i, (ax, m) in enumerate(zip(axes, trial.muscles)):
+        if truth is not None:
+            ax.plot(truth["time"], np.asarray(truth["activations"])[:, i], "k--", lw=0.8,
+                    label="simulated (the trial's own)")
+        ax.plot(t, s.activations[:, i], "r-", lw=1.2, label="fit")
+        if s.excitations is not None:
+            ax.plot(t, s.excitations[:, i], "r:", lw=0.8, label="excitation")
+        if m in emg.get("channels", {}):
+            env = np.asarray(emg["channels"][m], dtype=float)
+            scale = float(np.max(s.activations[:, i])) / max(float(np.max(env)), 1e-12)
+            ax.plot(emg["time"], env * scale, "k-", lw=0.8, label="EMG (scaled to fit's peak)")
+        ax.set_title(m, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, lw=0.3)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    axes[0].legend(fontsize=6)
+    fig.supxlabel("time [s]", fontsize=8)
+    fig.supylabel("activation", fontsize=8)
+    fig.suptitle(f"{trial.label}: time-varying activations, "
+                 f"{'SRS' if outcome.request.srs else 'no SRS'}, w = {s.weight:.3g}",
+                 fontsize=9)
+    return fig
+
+
+def profile_figure(identified: dict, title: str) -> Figure:
+    rows = identified["profile"]
+    fig = Figure(figsize=(5.5, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.semilogy([r["srs_gamma"] for r in rows], [r["objective"] for r in rows], "o-", ms=4)
+    low, high = identified["srs_gamma_interval"]
+    ax.axvspan(low, high, color="0.85",
+               label=f"cost within {identified['interval_fraction']:.0%} of its minimum")
+    ax.axvline(identified["srs_gamma"], color="r",
+               label=f"identified {identified['srs_gamma']:.4g}")
+    ax.axvline(identified["nominal_srs_gamma"], color="k", ls="--",
+               label=f"model's {identified['nominal_srs_gamma']:.4g}")
+    ax.set_xlabel("SRS gain gamma [-]")
+    ax.set_ylabel("optimal objective [N^2 m^2 s]")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"{title}: profile at w = {identified['weight']:.3g}", fontsize=9)
+    return fig
+
+
 def write_fit_outputs(outcome: FitOutcome, out_dir: Path) -> dict[str, Path]:
     out_dir = Path(out_dir)
     s, trial = outcome.solution, outcome.trial
@@ -349,9 +542,28 @@ def write_fit_outputs(outcome: FitOutcome, out_dir: Path) -> dict[str, Path]:
         torques[f"{c}_id_Nm"] = s.id_torques[:, k]
         torques[f"{c}_sim_Nm"] = s.torques[:, k]
     figures = {"fit": fit_figure(outcome)}
-    texts = {"activations": _csv({"muscle": list(trial.muscles),
-                                  "activation": s.activations}),
-             "torques": _csv(torques)}
+    if s.time_varying:
+        texts = {"activations": _csv({"time": s.times, **dict(zip(trial.muscles,
+                                                                   s.activations.T))})}
+        paths["tendon_forces"] = out_dir / "tendon_forces.csv"
+        texts["tendon_forces"] = _csv({"time": s.times, **{
+            f"{m}_N": f for m, f in zip(trial.muscles, s.tendon_force.T)}})
+        if s.excitations is not None:
+            paths["excitations"] = out_dir / "excitations.csv"
+            texts["excitations"] = _csv({"time": s.times, **dict(zip(trial.muscles,
+                                                                      s.excitations.T))})
+        paths["activations_png"] = out_dir / "activations.png"
+        figures["activations_png"] = activations_figure(outcome)
+    else:
+        texts = {"activations": _csv({"muscle": list(trial.muscles),
+                                      "activation": s.activations})}
+    texts["torques"] = _csv(torques)
+    if s.identified:
+        paths["profile_csv"] = out_dir / "srs_gamma_profile.csv"
+        paths["profile_png"] = out_dir / "srs_gamma_profile.png"
+        rows = s.identified["profile"]
+        texts["profile_csv"] = _csv({k: [_cell(r[k]) for r in rows] for k in rows[0]})
+        figures["profile_png"] = profile_figure(s.identified, trial.label)
     if outcome.tradeoff:
         paths["tradeoff_csv"] = out_dir / "tradeoff.csv"
         paths["tradeoff_png"] = out_dir / "tradeoff.png"
@@ -378,8 +590,13 @@ def read_activations(path: str | Path, muscles) -> np.ndarray:
     text = read_text(path, "activations file")
     lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1)
              if line.strip()]
-    if not lines or [h.strip().lower() for h in next(csv.reader([lines[0][1]]))] != [
-            "muscle", "activation"]:
+    header = [h.strip().lower() for h in next(csv.reader([lines[0][1]]))] if lines else []
+    if header[:1] == ["time"]:
+        raise SrsDrakeError(f"{path}: a table of time-varying activations (a 'time' column, "
+                            "as 'srs-drake fit --activations time-varying' writes it); "
+                            "constant activations are needed here (header "
+                            "'muscle,activation', 'srs-drake fit' with constant activations)")
+    if header != ["muscle", "activation"]:
         found = f" (found {lines[0][1][:40]!r}; columns are separated by commas)" \
             if lines and (";" in lines[0][1] or "\t" in lines[0][1]) else ""
         raise SrsDrakeError(f"{path}: expected the header 'muscle,activation'{found}")

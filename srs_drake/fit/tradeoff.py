@@ -19,8 +19,14 @@ curve's length before and after it, so that clusters of nearly equal solutions
 do not pass for corners; the corner bends toward the L's inside, so the largest
 positive value is picked.
 
-What the counts count: ``TradeOff.failed`` are the points whose reduced-space solve did
-not converge (the others are the ``reduced_converged`` of ``summary.json``);
+With ``solver="snopt"`` or ``"ipopt"`` (both forms; the only choice for time-varying
+activations) every point is that Drake solver's own solution of the whole program, the
+first from the cold start and each next one warm-started from its neighbour's solution,
+and every point carries that solver's status (``FitSolution.report``); there is no
+separate certification, so ``certified`` is every point the solver reported success on.
+
+What the counts count (reduced solver): ``TradeOff.failed`` are the points whose
+reduced-space solve did not converge (the others are the ``reduced_converged`` of ``summary.json``);
 ``TradeOff.certified`` are the points SNOPT was run on and accepted, which is the pick
 alone (SNOPT never sees the other points). In ``table()`` (``tradeoff.csv``) a point's
 ``status`` is ``FitSolution.status``: SNOPT's verdict for the certified pick, the reduced
@@ -58,8 +64,11 @@ class TradeOff:
 
     @property
     def certified(self) -> list[FitSolution]:
-        """The points SNOPT was run on and accepted: the pick (module doc)."""
-        return [s for s in self.solutions if s.snopt is not None and s.snopt.success]
+        """The points SNOPT was run on and accepted: the pick (module doc); with a Drake
+        solver for every point, each point that solver accepted."""
+        return [s for s in self.solutions
+                if (s.snopt is not None and s.snopt.success)
+                or (s.report is not None and s.report.success)]
 
     def table(self) -> list[dict]:
         rows = []
@@ -71,6 +80,10 @@ class TradeOff:
                          "curvature": float(self.curvature[i]), "picked": i == self.pick,
                          "status": s.status,
                          "snopt_certified": s.snopt is not None and s.snopt.success,
+                         "solver": s.solver,
+                         "solver_status": None if s.report is None else s.report.status,
+                         "solver_iterations": None if s.report is None
+                         else s.report.major_iterations,
                          "reduced_status": s.reduced_status,
                          "reduced_iterations": s.reduced_iterations,
                          "snopt_major_iterations": None if s.snopt is None
@@ -117,12 +130,19 @@ def corner(effort: np.ndarray, error: np.ndarray, weights: np.ndarray) -> tuple[
     return int(order[best]), kappa
 
 
+TIME_VARYING_POINTS = 8  # time-varying or whole-program solves: fewer points
+
+
 def sweep(problem: ActivationProblem, weights: np.ndarray | None = None,
-          progress=None, max_iterations: int = 50) -> TradeOff:
+          progress=None, max_iterations: int = 50, solver: str = "reduced") -> TradeOff:
     """Solve for every weight (module doc); ``FitError`` when fewer than three points
     converged (no curve to pick from)."""
-    weights = np.sort(np.asarray(default_weights(problem) if weights is None else weights,
-                                 dtype=float))[::-1]
+    if weights is None:
+        few = solver != "reduced" or problem.options.time_varying
+        weights = default_weights(problem, TIME_VARYING_POINTS if few else 20)
+    weights = np.sort(np.asarray(weights, dtype=float))[::-1]
+    if solver != "reduced":
+        return _sweep_program(problem, weights, progress, solver)
     start = time.perf_counter()
     solutions: list[FitSolution] = []
     good: list[FitSolution] = []  # converged points, the predictor's history
@@ -143,6 +163,42 @@ def sweep(problem: ActivationProblem, weights: np.ndarray | None = None,
             good.append(sol)
             warm, previous = (sol.activations, sol.mtu_offset_mm), sol.march
     sweep_seconds = time.perf_counter() - start
+    pick = _pick(problem, solutions, weights)
+    start_pick = time.perf_counter()
+    solutions[pick] = problem.certify(solutions[pick])
+    return TradeOff(solutions, pick, _curvatures(solutions, weights), sweep_seconds,
+                    time.perf_counter() - start_pick)
+
+
+def _sweep_program(problem: ActivationProblem, weights: np.ndarray, progress,
+                   solver: str) -> TradeOff:
+    """Every point solved by the Drake solver, warm-started from its neighbour."""
+    start = time.perf_counter()
+    solutions: list[FitSolution] = []
+    guess = None
+    for w in weights:
+        if progress:
+            progress(f"weight {w:.3g} ({solver})")
+        sol = problem.solve_program(float(w), solver, guess, raise_on_failure=False)
+        solutions.append(sol)
+        if sol.converged:
+            guess = problem.decision_vector(sol)
+    pick = _pick(problem, solutions, weights)
+    return TradeOff(solutions, pick, _curvatures(solutions, weights),
+                    time.perf_counter() - start, 0.0)
+
+
+def _curvatures(solutions: list[FitSolution], weights: np.ndarray) -> np.ndarray:
+    ok = np.array([s.converged for s in solutions])
+    idx = np.flatnonzero(ok)
+    effort = np.array([solutions[i].effort for i in idx])
+    error = np.array([float(np.mean(solutions[i].rmse)) for i in idx])
+    kappa = np.full(len(solutions), np.nan)
+    kappa[idx] = corner(effort, error, weights[idx])[1]
+    return kappa
+
+
+def _pick(problem: ActivationProblem, solutions: list[FitSolution], weights: np.ndarray) -> int:
     ok = np.array([s.converged for s in solutions])
     if ok.sum() < 3:
         raise FitError(f"trade-off on trial {problem.trial.label}: only {int(ok.sum())} of "
@@ -150,10 +206,5 @@ def sweep(problem: ActivationProblem, weights: np.ndarray | None = None,
     idx = np.flatnonzero(ok)
     effort = np.array([solutions[i].effort for i in idx])
     error = np.array([float(np.mean(solutions[i].rmse)) for i in idx])
-    pick_among, kappa_ok = corner(effort, error, weights[idx])
-    kappa = np.full(len(solutions), np.nan)
-    kappa[idx] = kappa_ok
-    pick = int(idx[pick_among])
-    start_pick = time.perf_counter()
-    solutions[pick] = problem.certify(solutions[pick])
-    return TradeOff(solutions, pick, kappa, sweep_seconds, time.perf_counter() - start_pick)
+    pick_among, _ = corner(effort, error, weights[idx])
+    return int(idx[pick_among])

@@ -43,6 +43,28 @@ def activation_rate(e, a, tau_a: float = ACTIVATION_TIME_CONSTANT,
     return ((f + 0.5) / (tau_a * factor) + (0.5 - f) * factor / tau_d) * (e - a)
 
 
+def activation_rate_with_partials(e, a, tau_a: float = ACTIVATION_TIME_CONSTANT,
+                                  tau_d: float = DEACTIVATION_TIME_CONSTANT,
+                                  b: float = SWITCH_SHARPNESS):
+    """``da/dt`` of the module doc and its partials ``d/de``, ``d/da`` (float arrays)::
+
+        da/dt = G (e - a),   G = (f + 1/2) / (tau_a c) + (1/2 - f) c / tau_d,   c = 1/2 + 3/2 a
+        df/de = -df/da = b/2 (1 - tanh^2(b (e - a)))
+        dG/de = df/de (1 / (tau_a c) - c / tau_d)
+        dG/da = -dG/de - 3/2 (f + 1/2) / (tau_a c^2) + 3/2 (1/2 - f) / tau_d
+    """
+    e, a = np.asarray(e, dtype=float), np.asarray(a, dtype=float)
+    c = 0.5 + 1.5 * a
+    t = np.tanh(b * (e - a))
+    f = 0.5 * t
+    gap = e - a
+    G = (f + 0.5) / (tau_a * c) + (0.5 - f) * c / tau_d
+    df = 0.5 * b * (1.0 - t * t)
+    dG_de = df * (1.0 / (tau_a * c) - c / tau_d)
+    dG_da = -dG_de - 1.5 * (f + 0.5) / (tau_a * c * c) + 1.5 * (0.5 - f) / tau_d
+    return G * gap, dG_de * gap + G, dG_da * gap - G
+
+
 # scope= spares pydrake an inspect.stack() walk to find this module (SPEC 7, start-up)
 @TemplateSystem.define("ActivationDynamics_", T_list=(float, AutoDiffXd),
                        scope=sys.modules[__name__])

@@ -280,6 +280,7 @@ class ImplicitResidual(NamedTuple):
     d_onset_activation: np.ndarray  # d r / d a_b
     fiber_length: np.ndarray  # m
     fiber_velocity: np.ndarray  # m/s
+    d_srs_gamma: np.ndarray | None = None  # d r / d gamma = a_b fL s cos(alpha)
 
 
 def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu_length,
@@ -341,14 +342,18 @@ def implicit_residual(normalized_tendon_force, normalized_tendon_force_rate, mtu
                                 g.fiber_length, vM)
     d_l = total(g.dalong_dlMT, 0.0, 0.0)
     d_v = dfiber_dvM * cos_a * cos_a
-    d_onset = p.srs_gamma * el.active_force_length * el.srs_stretch * cos_a
+    unit_srs = el.active_force_length * el.srs_stretch * cos_a  # d r / d(gamma a_b)
+    d_onset = p.srs_gamma * unit_srs
     d_a = np.where(a_live, el.active_force_length * fv, 0.0) * cos_a
     if captured:
         d_a, d_onset, d_ref = d_a + d_onset, 0.0 * d_onset, 0.0 * d_onset
+        d_gamma = a * unit_srs
     else:
         d_ref = -p.srs_gamma * p.onset_activation * el.active_force_length * el.d_srs_stretch \
             * cos_a
-    return ImplicitResidual(r, d_F, d_rate, d_l, d_v, d_a, d_ref, d_onset, g.fiber_length, vM)
+        d_gamma = p.onset_activation * unit_srs
+    return ImplicitResidual(r, d_F, d_rate, d_l, d_v, d_a, d_ref, d_onset, g.fiber_length, vM,
+                            d_gamma)
 
 
 def isometric_residual(normalized_tendon_force, mtu_length, activation, p,

@@ -39,6 +39,18 @@ left foot is in swing until it strikes at 0.797 s):
     hip_adduction_r, hip_rotation_r, knee_angle_r, ankle_angle_r, mtp_angle_r;
     the model welds the subtalar joint) on ``ik.mot`` itself, unfiltered: one
     row per IK row. The tool writes 30 files; only these seven are kept.
+``electromyography.sto``
+    The example's processed EMG (``electromyography.sto``: 10 right-leg channels, each
+    normalized to its peak, 2 kHz) cropped to the window as text: its header with ``nRows``
+    set to the rows kept, its label line, and its data lines with 0.48 <= t <= 0.88 s,
+    character for character (Storage would reprint the values, and the format is the
+    example's, not Storage::print's).
+``emg_muscles.json``
+    Which muscles of the model (srs-drake's ``rajagopal_leg``) each EMG channel stands for:
+    for soleus, gastrocnemius and tibialis_anterior the mapping of Moco's own
+    ``exampleMocoInverse`` (``solveMocoInverseWithEMG``: soleus_r; gasmed_r and gaslat_r;
+    tibant_r); for the other seven channels, which the example does not map, the muscles
+    under the electrode by anatomy (srs-drake's choice, marked so in the file).
 
 ``srs_drake/data/moco_walk_right_stance/README.md`` describes the files. The script checks what it
 wrote (headers, finite values, the IK values equal to the source's rows converted, the coupled
@@ -62,6 +74,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import math
 import os
 import shutil
@@ -106,6 +119,30 @@ OUTPUTS = (
     *(f"{TRIAL}_MuscleAnalysis_MomentArm_{c}.sto" for c in MOMENT_ARM_COORDINATES),
 )
 MA_OUTPUTS = OUTPUTS[2:]
+EMG_FILE = "electromyography.sto"  # the example's EMG, 2 kHz, cropped to the window as text
+EMG_MAP_FILE = "emg_muscles.json"
+EMG_OUTPUTS = (EMG_FILE, EMG_MAP_FILE)
+EMG_RATE = 2000.0  # Hz
+EMG_MODEL = "rajagopal_leg"  # srs-drake's model of this trial (models/rajagopal_leg)
+# Channel -> muscles of rajagopal_leg, and where the correspondence comes from.
+MOCO_EXAMPLE = ("OpenSim Moco, exampleMocoInverse (solveMocoInverseWithEMG), "
+                "opensim-core OpenSim/Examples/Moco/example3DWalking/exampleMocoInverse.cpp and "
+                "Bindings/Python/examples/Moco/example3DWalking/exampleMocoInverse.py: "
+                "MocoControlTrackingGoal.setReferenceLabel")
+ANATOMY = ("srs-drake: the model's muscles under the channel's electrode site, by anatomy; "
+           "Moco's example does not map this channel")
+EMG_MUSCLES = {
+    "soleus": (["soleus_r"], "moco_example"),
+    "gastrocnemius": (["gasmed_r", "gaslat_r"], "moco_example"),
+    "tibialis_anterior": (["tibant_r"], "moco_example"),
+    "medial_hamstrings": (["semimem_r", "semiten_r"], "anatomy"),
+    "biceps_femoris": (["bflh_r"], "anatomy"),  # surface EMG: the long head
+    "vastus_lateralis": (["vaslat_r"], "anatomy"),
+    "vastus_medius": (["vasmed_r"], "anatomy"),  # the file's label (vastus medialis)
+    "rectus_femoris": (["recfem_r"], "anatomy"),
+    "gluteus_maximus": (["glmax1_r", "glmax2_r", "glmax3_r"], "anatomy"),
+    "gluteus_medius": (["glmed1_r", "glmed2_r", "glmed3_r"], "anatomy"),
+}
 
 
 def coordinate_name(label: str) -> str:
@@ -215,6 +252,61 @@ def run_muscle_analysis(data_dir: Path, work: Path) -> None:
     run_from_setup_file(tool, work)
     for name in MA_OUTPUTS:
         os.replace(work / "analyze" / name, work / name)
+
+
+def write_emg(data_dir: Path, work: Path) -> None:
+    """The example's EMG cropped to [T_START, T_END] as text (rows kept unchanged), and
+    the channel-to-muscle map."""
+    lines = (data_dir / EMG_FILE).read_text().splitlines()
+    end = lines.index("endheader")
+    rows = [r for r in lines[end + 2:] if r.strip()]
+    times = [float(r.split("\t")[0]) for r in rows]
+    kept = [r for r, t in zip(rows, times) if T_START - 1e-9 <= t <= T_END + 1e-9]
+    header = [f"nRows={len(kept)}" if h.startswith("nRows=") else h for h in lines[:end]]
+    text = "\n".join([*header, *lines[end:end + 2], *kept]) + "\n"
+    (work / EMG_FILE).write_text(text)
+    emg_map = {
+        "emg_file": EMG_FILE,
+        "model": EMG_MODEL,
+        "channels": {c: m for c, (m, _) in EMG_MUSCLES.items()},
+        "basis": {c: b for c, (_, b) in EMG_MUSCLES.items()},
+        "sources": {"moco_example": MOCO_EXAMPLE, "anatomy": ANATOMY},
+        "note": ("each EMG channel is normalized so that its maximum over the whole recording "
+                 "(0 to 2.3895 s) is 1 (Moco's example says so; checked); Moco's example scales "
+                 "soleus, gastrocnemius and tibialis_anterior by 0.77, 0.87 and 0.37 (peak "
+                 "levels from Perry and Burnfield 2010) before tracking them."),
+    }
+    (work / EMG_MAP_FILE).write_text(json.dumps(emg_map, indent=1) + "\n")
+
+
+def check_emg(data_dir: Path, work: Path) -> dict:
+    """The cropped EMG: the source's header (but nRows), labels and rows; the window's
+    rows only, every 1/EMG_RATE s from T_START to T_END; the map's muscles in the model."""
+    src = (data_dir / EMG_FILE).read_text().splitlines()
+    out = (work / EMG_FILE).read_text().splitlines()
+    s_end, o_end = src.index("endheader"), out.index("endheader")
+    assert o_end == s_end and out[o_end + 1] == src[s_end + 1], "EMG header or labels differ"
+    for a, b in zip(src[:s_end], out[:o_end]):
+        assert a == b or (a.startswith("nRows=") and b.startswith("nRows=")), (a, b)
+    rows = out[o_end + 2:]
+    assert out[0:o_end].count(f"nRows={len(rows)}") == 1, "EMG nRows"
+    source_rows = set(src[s_end + 2:])
+    assert all(r in source_rows for r in rows), "EMG rows are not the source's"
+    t = np.array([float(r.split("\t")[0]) for r in rows])
+    n = round((T_END - T_START) * EMG_RATE) + 1
+    assert t.size == n, (t.size, n)
+    assert np.allclose(t, T_START + np.arange(n) / EMG_RATE, atol=1e-9, rtol=0)
+    labels = out[o_end + 1].split("\t")
+    assert labels[1:] == list(EMG_MUSCLES), labels
+    data = np.array([[float(x) for x in r.split("\t")[1:]] for r in rows])
+    # Normalized to each channel's peak over the whole recording (1 exactly there); the
+    # processing leaves small negative values (to -0.027 in the recording).
+    assert np.all(np.isfinite(data)) and data.min() > -0.05 and data.max() <= 1.0
+    model_json = REPO / "models" / EMG_MODEL / "muscles.json"
+    names = {m["name"] for m in json.loads(model_json.read_text())["muscles"]}
+    mapped = [m for ms, _ in EMG_MUSCLES.values() for m in ms]
+    assert set(mapped) <= names, sorted(set(mapped) - names)
+    return {"emg_rows": int(t.size), "emg_range": (float(data.min()), float(data.max()))}
 
 
 # --------------------------------------------------------------------------
@@ -404,7 +496,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     data_dir = args.data_dir.resolve()
-    for name in (MODEL_FILE, COORDINATES_FILE, GRF_FILE, LOADS_FILE, EXAMPLE_ID_FILE):
+    for name in (MODEL_FILE, COORDINATES_FILE, GRF_FILE, LOADS_FILE, EXAMPLE_ID_FILE, EMG_FILE):
         if not (data_dir / name).is_file():
             parser.error(f"not found: {data_dir / name}")
     osim.Logger.removeFileSink()  # no opensim.log in the working directory
@@ -421,7 +513,9 @@ def main() -> None:
         run_muscle_analysis(data_dir, work)
         os.chdir(cwd)
         report = check_outputs(data_dir, work)
-        for name in OUTPUTS:
+        write_emg(data_dir, work)
+        report.update(check_emg(data_dir, work))
+        for name in (*OUTPUTS, *EMG_OUTPUTS):
             os.replace(work / name, OUT_DIR / name)
     finally:
         os.chdir(cwd)
@@ -458,8 +552,10 @@ def main() -> None:
     print("right-leg muscles with non-zero moment arms: "
           + ", ".join(f"{c} {k}" for c, k in report["crossing"].items())
           + f"; left-leg max |r| {report['left_arms_max']:.1e} m")
+    print(f"EMG: {report['emg_rows']} rows, values {report['emg_range'][0]:.4f} to "
+          f"{report['emg_range'][1]:.4f}")
     total = 0
-    for name in OUTPUTS:
+    for name in (*OUTPUTS, *EMG_OUTPUTS):
         size = (OUT_DIR / name).stat().st_size
         total += size
         print(f"wrote {name} ({size} bytes) sha256 {sha256(OUT_DIR / name)}")

@@ -4,21 +4,21 @@ Development script: it needs the ``opensim`` package (``pip install opensim``, m
 which the package and its default tests do not, and OpenSim's Gait2392 example data of subject01
 (CC BY 3.0, the OpenSim authors), which are read from outside the repository and never copied
 into it. It writes to ``srs_drake/data/subject01_walk1/`` (installed with the package: the study
-fits it), for 0.8 to 1.2 s of walking trial 1, mid-stance of the right leg (its foot is loaded
-from 0.598 to 1.428 s; the left foot is off the ground from 0.813 to 1.225 s and carries at most
-8 N before):
+fits it), for 0.6 to 1.4 s of walking trial 1, the right leg's stance (its foot is loaded from
+0.598 to 1.428 s; the left foot is off the ground from 0.813 to 1.225 s, so the window holds
+the right single stance and the two double-support phases around it):
 
 ``ik.mot``
     The example's Inverse Kinematics (``subject01_walk1_ik.mot``, 60 Hz,
-    degrees) over 0.8 to 1.2 s: read with OpenSim's ``Storage``, cropped
+    degrees) over 0.6 to 1.4 s: read with OpenSim's ``Storage``, cropped
     with ``Storage::crop`` and written with ``Storage::print`` (no marker
-    file is available to rerun ``InverseKinematicsTool``). Its 25 data rows
+    file is available to rerun ``InverseKinematicsTool``). Its 49 data rows
     are the source's rows, character for character.
 ``id.sto``
     Output of ``InverseDynamicsTool`` with the settings of the example's setup
     file (``subject01_Setup_InverseDynamics.xml``: the whole-trial IK file,
     the ground reaction forces of ``subject01_walk1_grf.xml``, coordinates
-    low-pass filtered at 6 Hz) over 0.8 to 1.2 s, muscles excluded. The
+    low-pass filtered at 6 Hz) over 0.6 to 1.4 s, muscles excluded. The
     filter pads and resamples the coordinates, so its time column is the
     filtered one: about 1e-6 s before the IK's times, not equal to them.
 ``subject01_walk1_MuscleAnalysis_Length.sto``, ``..._MomentArm_<coordinate>.sto``
@@ -26,7 +26,7 @@ from 0.598 to 1.428 s; the left foot is off the ground from 0.813 to 1.225 s and
     moment arms about hip_flexion_r, hip_adduction_r, hip_rotation_r,
     knee_angle_r, ankle_angle_r, subtalar_angle_r, mtp_angle_r) on ``ik.mot``
     resampled to 100 Hz with ``Storage::resampleLinear``, so these eight files
-    have 41 rows every 0.01 s, a grid unlike ID's. The tool writes 28 files;
+    have 81 rows every 0.01 s, a grid unlike ID's. The tool writes 28 files;
     only these eight are
     kept (the resampled coordinates file is not kept either).
 
@@ -70,7 +70,7 @@ ID_SETUP_FILE = "subject01_Setup_InverseDynamics.xml"
 EXAMPLE_ID_FILE = "InverseDynamicsOutput.sto"  # the example's ID output, 0.4-1.6 s
 
 TRIAL = "subject01_walk1"  # the tools' name: prefix of the Muscle Analysis files
-T_START, T_END = 0.8, 1.2  # s; right mid-stance, left foot in swing from 0.813 s
+T_START, T_END = 0.6, 1.4  # s; right stance (0.598-1.428 s), IK rows 0.5 + k/60
 IK_RATE = 60.0  # Hz, the example's IK
 MA_RATE = 100.0  # Hz, the coordinates given to the AnalyzeTool
 LOWPASS_HZ = 6.0  # the example's ID filter, checked against its setup file
@@ -203,11 +203,13 @@ def check_outputs(data_dir: Path, work: Path) -> dict:
     id_times = [r.split("\t")[0] for r in id_rows]
     assert all(a != r.split("\t")[0] for a, r in zip(id_times, ik_rows)), "ID time = IK time"
     # The ground reactions were applied: the pelvis residual forces are then a
-    # small fraction of the body weight, which they would carry without them.
+    # small fraction of the body weight, which they would carry without them
+    # (after the right heel strike at 0.598 s, in double support, they reach
+    # 10.5 % of it at 0.667 s, in the example's own ID output too: the bound is 15 %).
     weight = model.getTotalMass(model.initSystem()) * 9.80665
     residual = np.abs(gen[:, [id_labels.index(f"pelvis_t{a}_force") for a in "xyz"]]).max()
     report["pelvis_residual_force"] = (float(residual), weight)
-    assert residual < 0.1 * weight, f"pelvis residual {residual} N: were the GRF applied?"
+    assert residual < 0.15 * weight, f"pelvis residual {residual} N: were the GRF applied?"
 
     # Against the example's own ID output (same settings over 0.4-1.6 s, made
     # from an earlier IK of the trial), interpolated linearly at our times.

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 WALK_TV_START, WALK_TV_WINDOW, WALK_TV_MESH = 0.7, 0.5, 0.01  # s
+MOCO_TV_WINDOW = 0.4  # s: the Moco example's right stance, 0.48-0.88 s, whole
 WALK_TV_WEIGHT = 1.0
 """N^2 m^2: a torque error of 1 N m held for a time costs as much as one muscle fully
 active for that time, as in MocoInverse with reserves of 1 N m optimal torque."""
@@ -91,6 +92,25 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
                                                             outcome.trial.muscles, reference)
         moco["mocoinverse_solve_seconds"] = reference["summary"].get("tol1e-4", {}).get(
             "solve_seconds")
+    emg_rows = []
+    for srs in plan.whole_walking_srs:
+        progress(f"whole trial: Moco walking example, time-varying, "
+                 f"{'SRS' if srs else 'no SRS'}")
+        moco_walk = run_fit(FitRequest(
+            trial="moco-walk", model="rajagopal_leg", window=min(window, MOCO_TV_WINDOW),
+            activations="time-varying", mesh_interval=WALK_TV_MESH, weight=WALK_TV_WEIGHT,
+            srs=srs, check_consistency=False))
+        folder = f"whole_moco_walk_{'srs' if srs else 'no_srs'}"
+        write_fit_outputs(moco_walk, opts.out / folder)
+        from srs_drake.fit.run import emg_correlations
+
+        r = emg_correlations(moco_walk.solution, moco_walk.trial.meta["emg"],
+                             moco_walk.trial.muscles)
+        emg_rows.append({"srs": srs, "folder": folder, "status": moco_walk.solution.status,
+                         "rmse_mean_Nm": float(np.mean(moco_walk.solution.rmse)),
+                         "solve_seconds": moco_walk.solution.solve_seconds,
+                         "emg_r": {k: v["r"] for k, v in r.items()},
+                         "emg_basis": {k: v["basis"] for k, v in r.items()}})
     progress("whole trial: feedback response, time-varying")
     duration = plan.balance_duration
     feedback = run_fit(FitRequest(trial="feedback-backward", window=duration,
@@ -102,7 +122,7 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
 
     fb = fit_summary(feedback)
     recovery = fb["true_activations_rms_error"]
-    numbers = {"walking": rows, "mocoinverse": moco, "feedback": {
+    numbers = {"walking": rows, "mocoinverse": moco, "moco_walk_emg": emg_rows, "feedback": {
         "duration_s": duration, "rmse_mean_Nm": float(np.mean(feedback.solution.rmse)),
         "activation_rms_error": recovery, "solve_seconds": feedback.solution.solve_seconds}}
 
@@ -149,6 +169,22 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
             lines.append("")
     elif reference is None:
         lines += ["No MocoInverse reference is committed: no comparison.", ""]
+    for e in emg_rows:
+        from_example = [k for k, b in e["emg_basis"].items() if b == "moco_example"]
+        lines += [
+            f"**OpenSim Moco's walking example** (`moco-walk`, right stance "
+            f"0.48-{0.48 + min(window, MOCO_TV_WINDOW):g} s, `rajagopal_leg`: 40 muscles over "
+            f"wrap cylinders; data Apache 2.0), time-varying, {'SRS' if e['srs'] else 'no SRS'}: "
+            f"{e['status']}, mean torque RMSE {e['rmse_mean_Nm']:.3f} N m, solve "
+            f"{e['solve_seconds']:.1f} s. Correlation of the fitted activations with the "
+            "example's EMG per channel (the mean of the muscles a channel stands for; "
+            "`emg_muscles.json`: the channels Moco's example maps, "
+            f"{', '.join(from_example)}, and the others by anatomy): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in e["emg_r"].items()) + ".",
+            "",
+            f"![Moco walking example, time-varying]({e['folder']}/activations.png)",
+            "",
+        ]
     worst = max((k for k in recovery if k not in ("kind", "max")), key=lambda k: recovery[k])
     lines += [
         f"**The whole balance response** (consistency check: the package's own model made "

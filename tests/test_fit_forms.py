@@ -259,3 +259,37 @@ def test_moco_trial_emg_is_read_with_its_channel_mapping():
     r = emg_correlations(SimpleNamespace(times=times, activations=fitted), emg, muscles)
     assert r["soleus"]["r"] == pytest.approx(1.0, abs=1e-12)
     assert r["soleus"]["muscles"] == ["soleus_r"]
+
+
+def test_time_varying_tradeoff_sweep_reports_every_points_solver():
+    """A time-varying trade-off sweep: 8 weights, each point with its reduced solver's own
+    status and iterations, the pick certified by SNOPT (its exit code in the table)."""
+    outcome = run_fit(FitRequest(trial="opensim-backward", window=0.03, mesh_interval=5e-3,
+                                 activations="time-varying", onset="isometric",
+                                 check_consistency=False))
+    rows = outcome.tradeoff.table()
+    assert len(rows) == 8
+    assert all(r["solver"] == "reduced" and r["reduced_status"] in
+               ("converged", "iteration_limit", "stalled") for r in rows)
+    assert all(r["reduced_iterations"] >= 1 for r in rows)
+    picked = [r for r in rows if r["picked"]]
+    assert len(picked) == 1 and picked[0]["snopt_certified"]
+    assert outcome.solution.snopt.exit_code == 1
+
+
+def test_correlations_with_a_reference_skip_quiet_muscles():
+    """``study_whole_trials.correlations``: Pearson r per muscle against a reference on its
+    own time grid (interpolated onto the knots), r = 1 for a scaled copy and -1 for a
+    mirrored one, muscles at or below the 0.05 mean-activation floor left out."""
+    from srs_drake.study_whole_trials import correlations
+
+    t_ref = np.linspace(0.0, 1.0, 101)
+    wave = 0.3 + 0.2 * np.sin(2 * np.pi * t_ref)
+    reference = {"time": t_ref, "activations": {"a": wave, "b": 0.6 - wave,
+                                                "quiet": np.full(101, 0.02)}}
+    knots = np.linspace(0.0, 1.0, 11)
+    fitted = np.column_stack([2.0 * np.interp(knots, t_ref, wave),
+                              np.interp(knots, t_ref, wave), np.full(11, 0.03)])
+    r = correlations(knots, fitted, ["a", "b", "quiet"], reference)
+    assert set(r) == {"a", "b"}
+    assert r["a"] == pytest.approx(1.0, abs=1e-12) and r["b"] == pytest.approx(-1.0, abs=1e-12)

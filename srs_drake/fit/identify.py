@@ -126,6 +126,21 @@ def _edge(point: _ProfilePoint, inside: float, outside: float, level: float) -> 
     return inside
 
 
+def _interval(point: _ProfilePoint, prof: Profile, gamma_star: float,
+              level: float) -> tuple[float, float]:
+    """Where the profile stays at or below ``level`` around ``gamma_star``: from the grid
+    point nearest it on each side whose cost exceeds the level, bisection to the crossing;
+    a side without such a point ends at the grid's bound."""
+    above = prof.cost > level
+    below_side = np.flatnonzero(above & (prof.gamma < gamma_star))
+    above_side = np.flatnonzero(above & (prof.gamma > gamma_star))
+    low = float(prof.gamma[0]) if below_side.size == 0 else _edge(
+        point, gamma_star, float(prof.gamma[below_side[-1]]), level)
+    high = float(prof.gamma[-1]) if above_side.size == 0 else _edge(
+        point, gamma_star, float(prof.gamma[above_side[0]]), level)
+    return min(low, gamma_star), max(high, gamma_star)
+
+
 def identify(problem: ActivationProblem, solution: FitSolution, name: str = "srs_gamma",
              solver: str = "reduced", progress=None) -> FitSolution:
     """Identify ``name`` at ``solution``'s weight (module doc); returns the joint solution
@@ -145,14 +160,7 @@ def identify(problem: ActivationProblem, solution: FitSolution, name: str = "srs
         gamma_star, cost_star = float(prof.gamma[best]), float(prof.cost[best])
         _, _, at_star = point(gamma_star)
     level = (1.0 + INTERVAL_FRACTION) * cost_star
-    inside = np.flatnonzero(prof.cost <= level)
-    low_i, high_i = int(inside.min()), int(inside.max())
-    low = float(prof.gamma[low_i]) if low_i == 0 else _edge(
-        point, float(min(prof.gamma[low_i], gamma_star)), float(prof.gamma[low_i - 1]), level)
-    high = float(prof.gamma[high_i]) if high_i == prof.gamma.size - 1 else _edge(
-        point, float(max(prof.gamma[high_i], gamma_star)), float(prof.gamma[high_i + 1]),
-        level)
-    low, high = min(low, gamma_star), max(high, gamma_star)
+    low, high = _interval(point, prof, gamma_star, level)
     profile_seconds = time.perf_counter() - start_time
 
     if progress:

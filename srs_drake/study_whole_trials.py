@@ -180,7 +180,8 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
             "example's EMG per channel (the mean of the muscles a channel stands for; "
             "`emg_muscles.json`: the channels Moco's example maps, "
             f"{', '.join(from_example)}, and the others by anatomy): "
-            + ", ".join(f"{k} {v:.2f}" for k, v in e["emg_r"].items()) + ".",
+            + ", ".join(f"{k} {v:.2f}" if np.isfinite(v) else f"{k}: none (the fit holds "
+                        "those muscles constant)" for k, v in e["emg_r"].items()) + ".",
             "",
             f"![Moco walking example, time-varying]({e['folder']}/activations.png)",
             "",

@@ -64,7 +64,8 @@ def study_steps(plan: StudyPlan = FULL) -> int:
     runs and bisection rounds, walking fits, whole-trial fits and gain identifications."""
     return (2 + len(plan.perturbation_cells()) + plan.fits() + 1 + plan.chain_runs() + 1
             + len(plan.balance_runs()) + _bisection_rounds(plan) + len(plan.walking_srs)
-            + 2 * len(plan.whole_walking_srs) + 1 + len(plan.fit_trials))
+            + len(plan.whole_walking_srs) * (2 if plan.whole_moco_walk else 1) + 1
+            + len(plan.fit_trials))
 
 
 def _bisection_rounds(plan: StudyPlan) -> int:

@@ -46,6 +46,7 @@ class StudyPlan:
     walking_srs: tuple[bool, ...] = (False, True)
     whole_walking_srs: tuple[bool, ...] = (False, True)
     whole_walking_window: float = 0.5  # s of the walking stance fitted time-varying
+    whole_moco_walk: bool = True  # the Moco example's stance, time-varying, with its EMG
     bisection_workers: int | None = None
     """Where the bisections run: None, on a local Dask cluster (the sweep's); 0, in this
     process (the quick plan: its sensitivity sweep already runs on a cluster)."""
@@ -91,7 +92,9 @@ class StudyPlan:
                 f"{self.balance_duration:g} s, bisections to {self.gain_tolerance:.3g} in gain "
                 f"scale and {self.delay_tolerance * 1e3:g} ms in delay; walking fits "
                 f"{len(self.walking_srs)}; whole-trial fits {len(self.whole_walking_srs)} of "
-                f"{self.whole_walking_window * 1e3:g} ms walking and 1 balance response; SRS "
+                f"{self.whole_walking_window * 1e3:g} ms walking"
+                f"{', the Moco example' if self.whole_moco_walk else ''} and 1 balance "
+                f"response; SRS "
                 f"gain identified on {len(self.fit_trials)} trials")
 
 
@@ -112,6 +115,7 @@ QUICK = StudyPlan(
     delay_tolerance=0.1,
     walking_srs=(True,),
     whole_walking_srs=(True,),
-    whole_walking_window=0.1,
+    whole_walking_window=0.05,
+    whole_moco_walk=False,
     bisection_workers=0,
 )

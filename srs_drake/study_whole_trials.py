@@ -93,7 +93,7 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
         moco["mocoinverse_solve_seconds"] = reference["summary"].get("tol1e-4", {}).get(
             "solve_seconds")
     emg_rows = []
-    for srs in plan.whole_walking_srs:
+    for srs in plan.whole_walking_srs if plan.whole_moco_walk else ():
         progress(f"whole trial: Moco walking example, time-varying, "
                  f"{'SRS' if srs else 'no SRS'}")
         moco_walk = run_fit(FitRequest(

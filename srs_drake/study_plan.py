@@ -47,6 +47,7 @@ class StudyPlan:
     whole_walking_srs: tuple[bool, ...] = (False, True)
     whole_walking_window: float = 0.5  # s of the walking stance fitted time-varying
     whole_moco_walk: bool = True  # the Moco example's stance, time-varying, with its EMG
+    whole_feedback_duration: float = 0.6  # s of the feedback response fitted back
     bisection_workers: int | None = None
     """Where the bisections run: None, on a local Dask cluster (the sweep's); 0, in this
     process (the quick plan: its sensitivity sweep already runs on a cluster)."""
@@ -117,5 +118,6 @@ QUICK = StudyPlan(
     whole_walking_srs=(True,),
     whole_walking_window=0.05,
     whole_moco_walk=False,
+    whole_feedback_duration=0.15,
     bisection_workers=0,
 )

@@ -112,7 +112,7 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
                          "emg_r": {k: v["r"] for k, v in r.items()},
                          "emg_basis": {k: v["basis"] for k, v in r.items()}})
     progress("whole trial: feedback response, time-varying")
-    duration = plan.balance_duration
+    duration = plan.whole_feedback_duration
     feedback = run_fit(FitRequest(trial="feedback-backward", window=duration,
                                   activations="time-varying", mesh_interval=FEEDBACK_MESH,
                                   onset="isometric", weight=FEEDBACK_WEIGHT,

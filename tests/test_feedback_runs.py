@@ -341,7 +341,8 @@ def test_sampling_period_and_accuracy_effects(tmp_path, runner, direction):
 
 
 @pytest.mark.parametrize("args", [["--direction", "backward"],
-                                  ["--direction", "forward", "--no-srs"]])
+                                  pytest.param(["--direction", "forward", "--no-srs"],
+                                               marks=pytest.mark.slow)])
 def test_perturb_feedback_command(tmp_path, args):
     """``srs-drake perturb --feedback default --duration 0.6``: the summary's balance
     measures and the traces in kinematics.csv."""

@@ -206,18 +206,19 @@ def _add_fit(sub) -> None:
                    help="time-varying only: excitations as controls through De Groote "
                    "2016's activation dynamics (15/60 ms); the effort is then of excitations")
     p.add_argument("--solver", choices=("reduced", "snopt", "ipopt"), default=None,
-                   help="reduced: reduced-space Levenberg-Marquardt, SNOPT certifies the "
-                   "pick (default for constant activations); snopt, ipopt: Drake's solver "
-                   "on the whole DirectCollocation program from a cold start (snopt is the "
-                   "default for time-varying activations)")
+                   help="reduced: reduced-space Levenberg-Marquardt, SNOPT certifies its "
+                   "optimum (the default wherever it applies: no activation dynamics, an "
+                   "isometric or steady onset); snopt, ipopt: Drake's solver on the whole "
+                   "DirectCollocation program from a cold start (snopt is the default "
+                   "otherwise)")
     p.add_argument("--max-activation", type=float, default=None, metavar="A",
                    help="upper bound of the activations (default 0.3 constant, SPEC 5; 1 "
                    "time-varying; the lower bound is each muscle's minimum activation, 0.01)")
     p.add_argument("--onset", choices=("isometric", "steady", "free"), default=None,
                    help="state at the window's start: isometric fibers (default for constant "
                    "activations; quiet standing before a perturbation), steady tendon force, "
-                   "fibers moving with the MTUs (walking and other moving trials), or free "
-                   "(default for time-varying activations, as in MocoInverse)")
+                   "fibers moving with the MTUs (walking and other moving trials; default for "
+                   "time-varying activations), or free (as in MocoInverse; snopt or ipopt)")
     p.add_argument("--identify", choices=("srs_gamma",), default=None,
                    help="constant activations: also solve for this SRS parameter (bounded "
                    "[0, 2000]), with a profile of the optimal cost over it")

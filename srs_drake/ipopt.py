@@ -15,14 +15,11 @@ with its limited-memory quasi-Newton approximation.
 from __future__ import annotations
 
 import re
-import tempfile
-import time
-from pathlib import Path
 
 import numpy as np
-from pydrake.solvers import CommonSolverOption, IpoptSolver, SolverOptions
+from pydrake.solvers import IpoptSolver, SolverOptions
 
-from srs_drake.snopt import SolverReport
+from srs_drake.snopt import SolverReport, solve_with_print_file
 
 _ITERATIONS = re.compile(r"Number of Iterations\.*:\s*(\d+)")
 _EXIT = re.compile(r"EXIT:\s*(.*)")
@@ -47,13 +44,7 @@ def solve(prog, guess: np.ndarray, settings: tuple = ()):
         options.SetOption(solver.solver_id(), key, value)
     options.SetOption(solver.solver_id(), "print_level", 0)
     options.SetOption(solver.solver_id(), "file_print_level", 3)
-    with tempfile.TemporaryDirectory(prefix="srs_drake_ipopt_") as folder:
-        print_file = Path(folder) / "ipopt.out"
-        options.SetOption(CommonSolverOption.kPrintFileName, str(print_file))
-        start = time.perf_counter()
-        result = solver.Solve(prog, guess, options)
-        seconds = time.perf_counter() - start
-        text = print_file.read_text(errors="replace") if print_file.exists() else ""
+    result, text, seconds = solve_with_print_file(solver, prog, guess, options, "ipopt")
     iterations = _ITERATIONS.findall(text)
     exits = _EXIT.findall(text)
     report = SolverReport(

@@ -51,6 +51,21 @@ class SolverReport:
 SnoptReport = SolverReport
 
 
+def solve_with_print_file(solver, prog, guess: np.ndarray, options: SolverOptions,
+                          name: str):
+    """``solver.Solve`` with its print file in a temporary folder (Drake's
+    ``CommonSolverOption.kPrintFileName``); returns ``(result, the file's text, wall
+    seconds of the Solve call)``, the folder deleted."""
+    with tempfile.TemporaryDirectory(prefix=f"srs_drake_{name}_") as folder:
+        print_file = Path(folder) / f"{name}.out"
+        options.SetOption(CommonSolverOption.kPrintFileName, str(print_file))
+        start = time.perf_counter()
+        result = solver.Solve(prog, guess, options)
+        seconds = time.perf_counter() - start
+        text = print_file.read_text(errors="replace") if print_file.exists() else ""
+    return result, text, seconds
+
+
 def solve(prog, guess: np.ndarray, settings: tuple = ()):
     """Solve ``prog`` with SNOPT from ``guess``; ``settings`` are (name, value) SNOPT options.
 
@@ -60,13 +75,7 @@ def solve(prog, guess: np.ndarray, settings: tuple = ()):
     options = SolverOptions()
     for key, value in settings:
         options.SetOption(solver.solver_id(), key, value)
-    with tempfile.TemporaryDirectory(prefix="srs_drake_snopt_") as folder:
-        print_file = Path(folder) / "snopt.out"
-        options.SetOption(CommonSolverOption.kPrintFileName, str(print_file))
-        start = time.perf_counter()
-        result = solver.Solve(prog, guess, options)
-        seconds = time.perf_counter() - start
-        text = print_file.read_text(errors="replace") if print_file.exists() else ""
+    result, text, seconds = solve_with_print_file(solver, prog, guess, options, "snopt")
     majors = _MAJOR.findall(text)
     minors = _MINOR.findall(text)
     exits = _EXIT.findall(text)

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from srs_drake import __version__
+from srs_drake.cli_options import add_integrator_arguments, integrator_options
 from srs_drake.errors import SrsDrakeError
 from srs_drake.process_end import (
     CLOSED_PIPE_STATUS,
@@ -112,6 +112,9 @@ def _add_perturb(sub) -> None:
     p.add_argument("--hold", metavar="COORD[,COORD...]|none",
                    help="coordinates held still (exactly) during the run; default: with "
                    "--feedback every coordinate but the ankle, else none")
+    add_integrator_arguments(p)
+    p.add_argument("--figure", action="store_true",
+                   help="also draw perturb.png (matplotlib; about a second more)")
     p.add_argument("--out", type=Path, default=Path("results/perturb"), help="output folder")
     _add_overwrite(p)
     p.set_defaults(func=_run_perturb)
@@ -138,9 +141,9 @@ def _run_perturb(args) -> int:
         platform=str(args.platform) if args.platform else "ramp", activations=activations,
         srs_gamma=args.srs_gamma, srs_delta=args.srs_delta, feedback=args.feedback,
         feedback_gain_scale=args.feedback_gain_scale, feedback_delay=args.feedback_delay,
-        hold=_hold(args.hold))
+        hold=_hold(args.hold), **integrator_options(args))
     result = simulate_perturbation(options)
-    paths = write_perturbation_outputs(result, args.out)
+    paths = write_perturbation_outputs(result, args.out, figure=args.figure)
     print(format_summary(summarize(result)))
     print(f"wrote {_names(args, paths.values())}")
     return 0
@@ -278,6 +281,8 @@ def _run_fit(args) -> int:
         print(f"identified srs_gamma {ident['srs_gamma']:.4g} (interval "
               f"{ident['srs_gamma_interval'][0]:.4g} to {ident['srs_gamma_interval'][1]:.4g}, "
               f"cost within {ident['interval_fraction']:g} of its minimum)")
+    import numpy as np
+
     print("torque RMSE [N m]: " + ", ".join(
         f"{c} {v:.4f}" for c, v in zip(outcome.trial.coordinates, s.rmse))
           + f", mean {float(np.mean(s.rmse)):.4f}")
@@ -327,7 +332,7 @@ def _assignments(items, what: str) -> dict[str, float]:
             out[key] = float(value)
         except ValueError:
             raise SrsDrakeError(f"{what} {item!r}: {value!r} is not a number") from None
-        if not np.isfinite(out[key]):
+        if not math.isfinite(out[key]):
             raise SrsDrakeError(f"{what} {item!r}: the value must be finite")
     return out
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 from srs_drake.muscle.srs import SRS_DELTA, SRS_GAMMA
-from srs_drake.perturbation.simulate import STIFFNESS_ROTATION
+from srs_drake.perturbation.options import STIFFNESS_ROTATION
 
 PAPER_GAMMA, PAPER_DELTA = 280.0, 5.7e-3
 """The paper's SRS constants (SPEC 2.3), from Getz et al. (1998)."""

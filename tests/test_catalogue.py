@@ -53,7 +53,7 @@ def _command(argv: list[str]) -> str | None:
 
 
 API = {
-    "srs_drake.fit.opensim_files": ("read_table",),
+    "srs_drake.opensim_tables": ("read_table",),
     "srs_drake.fit.problem": ("FitOptions",),
     "srs_drake.fit.run": ("FitRequest", "read_activations", "run_fit"),
     "srs_drake.muscle.parameters": ("MuscleParameters",),

@@ -275,8 +275,8 @@ def test_feedback_options_are_checked():
         PerturbationOptions(feedback_gain_scale=2.0)
     with pytest.raises(SrsDrakeError, match="feedback_delay"):
         PerturbationOptions(feedback="default", feedback_delay=0.5)
-    with pytest.raises(SrsDrakeError, match="not offered"):
-        PerturbationOptions(feedback="default", integrator="radau3")
+    with pytest.raises(SrsDrakeError, match="unknown integrator 'radau4'; use radau5, "):
+        PerturbationOptions(feedback="default", integrator="radau4")
 
 
 def test_bisection_brackets_a_known_threshold():

@@ -11,13 +11,13 @@ from helpers import FIXTURES, REPO
 
 from srs_drake.cli import main
 from srs_drake.fit import condensed
-from srs_drake.fit.opensim_files import TrialFileError, read_table
 from srs_drake.fit.problem import ActivationProblem, FitError, FitOptions
 from srs_drake.fit.run import FitRequest, load_trial, read_activations, run_fit
 from srs_drake.fit.tradeoff import corner
 from srs_drake.fit.trial import load_opensim_trial, trial_from_kinematics
 from srs_drake.musculoskeletal.model_files import load_model_description
 from srs_drake.musculoskeletal.plant import load_model
+from srs_drake.opensim_tables import TrialFileError, read_table
 
 TRIAL_DIR = FIXTURES / "opensim_trial"
 COORDS = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")

@@ -107,7 +107,7 @@ import json, os, sys, time
 from pathlib import Path
 import srs_drake.text_files as text_files
 from srs_drake.errors import SrsDrakeError
-from srs_drake.fit.opensim_files import read_table
+from srs_drake.opensim_tables import read_table
 from srs_drake.fit.run import read_activations
 from srs_drake.musculoskeletal.model_files import load_model_description
 from srs_drake.osim.reader import read_osim
@@ -323,10 +323,10 @@ def test_a_trial_file_changed_while_read_records_the_hash_of_the_data_used(tmp_p
     """Each time id.sto has been read it is rewritten with other torques, before the bytes
     read are parsed: the record must be of the bytes that gave the trial's torques, not
     of the file as it is afterwards (the old code read the file again to hash it)."""
-    import srs_drake.fit.opensim_files as opensim_files
-    from srs_drake.fit.opensim_files import read_table
+    import srs_drake.opensim_tables as opensim_files
     from srs_drake.fit.trial import load_opensim_trial
     from srs_drake.musculoskeletal.model_files import load_model_description
+    from srs_drake.opensim_tables import read_table
 
     folder = tmp_path / "trial"
     shutil.copytree(TRIAL, folder)
@@ -358,7 +358,7 @@ def test_a_trial_file_changed_while_read_records_the_hash_of_the_data_used(tmp_p
 
 
 def test_read_input_hashes_the_bytes_it_returns(tmp_path):
-    from srs_drake.fit.opensim_files import read_table
+    from srs_drake.opensim_tables import read_table
     from srs_drake.text_files import read_input
 
     path = tmp_path / "id.sto"

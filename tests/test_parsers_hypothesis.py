@@ -122,7 +122,7 @@ MOT = (TRIAL / "ik.mot").read_text()
 @pytest.mark.parametrize("examples", EXAMPLES)
 @pytest.mark.parametrize("source", ["sto", "mot"])
 def test_opensim_table_reader_parses_or_refuses(tmp_path, examples, source):
-    from srs_drake.fit.opensim_files import read_table
+    from srs_drake.opensim_tables import read_table
 
     text = STO if source == "sto" else MOT
     path = tmp_path / f"table.{source}"
@@ -147,7 +147,7 @@ def _columns(text: str, order: list[int], header_end: int) -> str:
 def test_opensim_table_columns_in_any_order_parse_the_same(tmp_path, examples):
     """Columns reordered (time kept first) give the same values by label; a column
     given twice is refused."""
-    from srs_drake.fit.opensim_files import read_table
+    from srs_drake.opensim_tables import read_table
 
     original = read_table(TRIAL / "trial_MuscleAnalysis_Length.sto")
     end = STO.splitlines().index("endheader") + 1

@@ -249,7 +249,7 @@ def test_srs_stiffens_the_response_to_a_backward_translation(backward_srs, backw
 def test_cli_perturb_writes_files(tmp_path, capsys):
     out = tmp_path / "p"
     assert main(["perturb", "--direction", "forward", "--no-srs", "--duration", "0.05",
-                 "--tendon-stiffness-scale", "2", "--out", str(out)]) == 0
+                 "--tendon-stiffness-scale", "2", "--figure", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     for key in ("angle_change_deg", "cop_anterior_m", "srs_share_of_force",
                 "srs_share_of_force_change", "ankle_stiffness_mgh", "integrator",

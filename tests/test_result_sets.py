@@ -36,7 +36,7 @@ def test_a_rerun_is_refused_or_replaces_the_whole_set(tmp_path, capsys):
     out = tmp_path / "run"
     assert main([*PERTURB, "--out", str(out)]) == 0
     first = json.loads((out / MANIFEST).read_text())
-    assert set(first["files"]) == {"kinematics.csv", "summary.json", "perturb.png"}
+    assert set(first["files"]) == {"kinematics.csv", "summary.json"}  # no --figure
     assert main([*PERTURB, "--out", str(out)]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
     (out / "stale.txt").write_text("from an earlier run")
@@ -56,7 +56,7 @@ def test_a_failed_write_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypatc
     def broken(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(provenance, "save_figure", broken)
+    monkeypatch.setattr(provenance, "write_json", broken)  # summary.json, the last file
     assert main([*PERTURB, "--direction", "forward", "--out", str(out), "--overwrite"]) == 1
     err = capsys.readouterr().err
     assert "internal error: OSError: disk full" in err and "--debug" in err
@@ -82,10 +82,10 @@ def test_an_interrupt_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypat
 
 def test_user_errors_derive_from_one_base():
     from srs_drake.errors import SrsDrakeError
-    from srs_drake.fit.opensim_files import TrialFileError
     from srs_drake.fit.problem import FitError
     from srs_drake.muscle.validation import CompressiveForceError
     from srs_drake.musculoskeletal.model_files import ModelFileError
+    from srs_drake.opensim_tables import TrialFileError
     from srs_drake.osim.drake_model import ModelBuildError
     from srs_drake.osim.reader import OsimImportError
     from srs_drake.perturbation.integrate import IntegrationError

@@ -183,7 +183,7 @@ def load_emg(folder: Path, muscles) -> dict | None:
     mapping_file = Path(folder) / "emg_muscles.json"
     if not mapping_file.exists():
         return None
-    from srs_drake.fit.opensim_files import read_table
+    from srs_drake.opensim_tables import read_table
 
     mapping = json.loads(mapping_file.read_text())
     table = read_table(Path(folder) / mapping["emg_file"], require_in_degrees=False,

@@ -20,7 +20,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 from srs_drake.errors import SrsDrakeError
-from srs_drake.fit.opensim_files import OpenSimTable, TrialFileError, read_table
+from srs_drake.opensim_tables import OpenSimTable, TrialFileError, read_table
 from srs_drake.text_files import input_status
 
 

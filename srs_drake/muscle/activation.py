@@ -29,6 +29,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.errors import SrsDrakeError
+from srs_drake.templates import instantiate
 
 ACTIVATION_TIME_CONSTANT = 0.015  # s, De Groote et al. 2016
 DEACTIVATION_TIME_CONSTANT = 0.060  # s
@@ -118,4 +119,4 @@ def ActivationDynamics_(T):
     return Impl
 
 
-ActivationDynamics = ActivationDynamics_[None]
+ActivationDynamics = instantiate(ActivationDynamics_)

@@ -381,7 +381,8 @@ def static_equilibrium(mtu_length, activation, p, *, names=None,
     Solves ``isometric_residual(F~T) = 0`` for each muscle on ``F~T`` in [0, 5]
     (a muscle never pushes) by Newton's method safeguarded by bisection: the
     residual decreases through its root, each step keeps a bracket, and a Newton
-    step that leaves it is replaced by the bracket's midpoint. By default the SRS
+    step that leaves it is replaced by the bracket's midpoint; each muscle stops where its
+    step (or its bracket) falls below 1e-14. By default the SRS
     reference is the fiber length found and the onset activation is
     ``activation`` (so the exact law contributes nothing and the smooth law its
     small offset ``s_w(0)``); with ``capture_reference=False`` the reference and
@@ -413,6 +414,7 @@ def static_equilibrium(mtu_length, activation, p, *, names=None,
                                 f"({why})")
     # Start where the residual's linear interpolation across the bracket is zero.
     F = np.clip(r_lo / np.maximum(r_lo - r_hi, 1e-300) * hi, lo, hi)
+    converged = np.zeros(shape, dtype=bool)
     for _ in range(60):
         r = balance(F)
         positive = r.residual > 0
@@ -422,9 +424,12 @@ def static_equilibrium(mtu_length, activation, p, *, names=None,
             newton = F - r.residual / r.d_tendon_force
         inside = np.isfinite(newton) & (newton > lo) & (newton < hi)
         F_new = np.where(inside, newton, 0.5 * (lo + hi))
-        done = np.max(np.abs(F_new - F)) < 1e-14
-        F = F_new
-        if done:
+        # A muscle is done when its step is below 1e-14 (or its bracket is), and then
+        # stays where it is: rounding-size residuals of one sign would otherwise walk it
+        # on while another muscle converges.
+        converged |= (np.abs(F_new - F) < 1e-14) | (hi - lo < 1e-14)
+        F = np.where(converged, F, F_new)
+        if np.all(converged):
             return F
     worst = int(np.argmax(hi - lo))
     name = names[worst] if names is not None else f"#{worst}"

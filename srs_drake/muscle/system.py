@@ -53,6 +53,7 @@ from srs_drake.muscle._ops import float_values as _float_values
 from srs_drake.muscle.curves import CURVE_SET_NAMES
 from srs_drake.muscle.parameters import FIELD_NAMES, MuscleParameters
 from srs_drake.muscle.validation import as_muscle_vector, check_finite, check_inputs
+from srs_drake.templates import instantiate
 
 INPUT_PORTS = ("activation", "mtu_length", "mtu_velocity")
 # Outputs that depend on the state and parameters only (no direct feedthrough).
@@ -306,5 +307,5 @@ def _to_T(T, values):
     return np.array([T(float(v)) for v in arr], dtype=object)
 
 
-MuscleTendonUnits = MuscleTendonUnits_[None]
+MuscleTendonUnits = instantiate(MuscleTendonUnits_)
 """The float instantiation; ``MuscleTendonUnits_[AutoDiffXd]`` etc. for others."""

@@ -17,6 +17,8 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from srs_drake.templates import instantiate
+
 
 # scope= spares pydrake an inspect.stack() walk to find this module (SPEC 7, start-up)
 @TemplateSystem.define("MuscleActuation_", scope=sys.modules[__name__])
@@ -45,4 +47,4 @@ def MuscleActuation_(T):
     return Impl
 
 
-MuscleActuation = MuscleActuation_[None]
+MuscleActuation = instantiate(MuscleActuation_)

@@ -69,6 +69,7 @@ from srs_drake.musculoskeletal.corrections import (  # noqa: F401 (HingeCorrecti
 from srs_drake.musculoskeletal.model_files import ModelDescription
 from srs_drake.musculoskeletal.path_wrapping import WrapLayout, wrapped_geometry
 from srs_drake.scratch import declare_scratch_context, scratch_context
+from srs_drake.templates import instantiate
 
 OPENSIM_GROUND = "ground"  # a path point's or wrap object's body: OpenSim's ground
 # OpenSim's ConditionalPathPoint::isActive: range[0] - 1e-5 <= q <= range[1] + 1e-5
@@ -385,4 +386,4 @@ def MusclePaths_(T):
     return Impl
 
 
-MusclePaths = MusclePaths_[None]
+MusclePaths = instantiate(MusclePaths_)

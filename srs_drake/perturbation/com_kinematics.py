@@ -30,6 +30,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.scratch import declare_scratch_context, scratch_context
+from srs_drake.templates import instantiate
 
 
 # scope= spares pydrake an inspect.stack() walk to find this module (SPEC 7, start-up)
@@ -98,4 +99,4 @@ def ComKinematics_(T):
     return Impl
 
 
-ComKinematics = ComKinematics_[None]
+ComKinematics = instantiate(ComKinematics_)

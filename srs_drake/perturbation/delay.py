@@ -26,6 +26,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.errors import SrsDrakeError, shown
+from srs_drake.templates import instantiate
 
 
 # scope= spares pydrake an inspect.stack() walk to find this module (SPEC 7, start-up)
@@ -53,7 +54,7 @@ def SampledDelay_(T):
             self._input = self.DeclareVectorInputPort("signal", self._size)
             self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
             # The same sampling on demand: for integrators that step between the sample
-            # times themselves (``integrate.integrate_sampled``).
+            # times themselves (``integrate``, method of steps).
             self.DeclareForcedDiscreteUpdateEvent(self._update)
             self.DeclareVectorOutputPort("delayed_signal", self._size, self._output,
                                          prerequisites_of_calc={self.xd_ticket(),
@@ -103,4 +104,4 @@ def SampledDelay_(T):
     return Impl
 
 
-SampledDelay = SampledDelay_[None]
+SampledDelay = instantiate(SampledDelay_)

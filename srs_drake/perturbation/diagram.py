@@ -51,6 +51,7 @@ from srs_drake.perturbation.delay import SampledDelay
 from srs_drake.perturbation.feedback import ComFeedback
 from srs_drake.perturbation.platform_source import PlatformMotion
 from srs_drake.scratch import declare_scratch_context, scratch_context
+from srs_drake.templates import instantiate
 
 PLATFORM_JOINT = "platform_tx"
 
@@ -120,6 +121,18 @@ def PrescribedPlatformForce_(T):
             out[P] = f
             output.SetFromVector(out)
 
+        def acceleration_per_applied_force(self, context) -> np.ndarray:
+            """``d vdot / d tau`` (nv x nv) at the Context's plant state, for a change of the
+            applied generalized force ``tau`` with the prescribed accelerations kept:
+            ``M^-1 - U (S_P^T U)^-1 U^T`` with ``U = M^-1 S_P`` (``vdot`` is linear in
+            ``tau``; class doc). Float only: for a Jacobian of the Diagram's dynamics."""
+            plant = self._plant
+            ctx = scratch_context(self._scratch, context)
+            plant.SetPositionsAndVelocities(ctx, self._state.Eval(context))
+            M_inv = np.linalg.inv(plant.CalcMassMatrix(ctx))
+            U = M_inv[:, list(self._P)]
+            return M_inv - U @ np.linalg.solve(U[list(self._P), :], U.T)
+
     return Impl
 
 
@@ -136,7 +149,7 @@ def _inverse(M):
     return A[:, n:]
 
 
-PrescribedPlatformForce = PrescribedPlatformForce_[None]
+PrescribedPlatformForce = instantiate(PrescribedPlatformForce_)
 
 
 @dataclasses.dataclass

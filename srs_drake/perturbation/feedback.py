@@ -27,6 +27,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.errors import SrsDrakeError
+from srs_drake.templates import instantiate
 
 
 def feedback_excitation(baseline, gains, signs, min_activation, com):
@@ -106,4 +107,4 @@ def ComFeedback_(T):
     return Impl
 
 
-ComFeedback = ComFeedback_[None]
+ComFeedback = instantiate(ComFeedback_)

@@ -11,13 +11,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from srs_drake import provenance
-from srs_drake.perturbation.simulate import (
-    JOINTS,
-    REPORT_TIMES,
-    PerturbationOptions,
-    simulate_perturbation,
-    summarize,
-)
+from srs_drake.perturbation.options import JOINTS, REPORT_TIMES, PerturbationOptions
+from srs_drake.perturbation.result import summarize
+from srs_drake.perturbation.runner import simulate_perturbation
 
 CELLS = [dict(srs=srs, tendon_stiffness_scale=k, direction=d)
          for d, srs, k in itertools.product(("forward", "backward"), (False, True), (1.0, 2.0))]

@@ -1,4 +1,6 @@
-"""Files of a perturbation run: ``kinematics.csv``, ``summary.json``, ``perturb.png``."""
+"""Files of a perturbation run: ``kinematics.csv``, ``summary.json`` and, when asked for,
+``perturb.png`` (matplotlib is imported only then: it costs about a second of a process's
+start-up, more than the simulation itself)."""
 
 from __future__ import annotations
 
@@ -7,11 +9,11 @@ import math
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from srs_drake import provenance
 from srs_drake.perturbation.balance_response import srs_share_over_time
-from srs_drake.perturbation.simulate import JOINTS, PerturbationResult, summarize
+from srs_drake.perturbation.options import JOINTS
+from srs_drake.perturbation.result import PerturbationResult, summarize
 
 
 def kinematics_columns(result: PerturbationResult) -> dict[str, np.ndarray]:
@@ -51,7 +53,11 @@ def csv_text(columns: dict[str, np.ndarray]) -> str:
     return buf.getvalue()
 
 
-def perturbation_figure(result: PerturbationResult) -> Figure:
+def perturbation_figure(result: PerturbationResult):
+    """The run's figure (a matplotlib ``Figure``): platform, joint angles, torques, COP and,
+    with feedback, the excitations and the SRS share of muscle force."""
+    from matplotlib.figure import Figure
+
     rows = 3 if result.feedback else 2
     fig = Figure(figsize=(9.0, 3.75 * rows), layout="constrained")
     ax = fig.subplots(rows, 2, sharex=True)
@@ -97,17 +103,19 @@ def perturbation_figure(result: PerturbationResult) -> Figure:
     return fig
 
 
-def write_perturbation_outputs(result: PerturbationResult, out_dir: Path) -> dict[str, Path]:
-    """Write the three files whole, after the simulation has completed."""
+def write_perturbation_outputs(result: PerturbationResult, out_dir: Path,
+                               figure: bool = True) -> dict[str, Path]:
+    """Write the files whole, after the simulation has completed: ``kinematics.csv``,
+    ``summary.json`` and, if ``figure``, ``perturb.png``."""
     out_dir = Path(out_dir)
     summary = summarize(result)
     summary["versions"] = provenance.versions()
     summary["command"] = provenance.command_line()
-    paths = {"csv": out_dir / "kinematics.csv", "json": out_dir / "summary.json",
-             "png": out_dir / "perturb.png"}
-    fig = perturbation_figure(result)
+    paths = {"csv": out_dir / "kinematics.csv", "json": out_dir / "summary.json"}
     provenance.write_text(paths["csv"], csv_text(kinematics_columns(result)))
-    provenance.save_figure(fig, paths["png"], dpi=120)
+    if figure:
+        paths["png"] = out_dir / "perturb.png"
+        provenance.save_figure(perturbation_figure(result), paths["png"], dpi=120)
     provenance.write_json(paths["json"], summary)
     return paths
 

@@ -129,9 +129,9 @@ ACCELERATION_COLUMNS = ("acceleration", "platform_acceleration", "a")
 
 def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
     """Header (lower case) and numbers of a CSV or an OpenSim ``.mot``/``.sto`` file (the
-    latter read by ``srs_drake.fit.opensim_files.read_table``)."""
+    latter read by ``srs_drake.opensim_tables.read_table``)."""
     if path.suffix.lower() in (".mot", ".sto"):
-        from srs_drake.fit.opensim_files import read_table
+        from srs_drake.opensim_tables import read_table
 
         table = read_table(path, require_in_degrees=False, what="platform file")
         header = ["time", *(label.lower() for label in table.labels)]

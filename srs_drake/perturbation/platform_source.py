@@ -21,6 +21,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from srs_drake.errors import SrsDrakeError
+from srs_drake.templates import instantiate
 
 
 def pack_trajectory(trajectory, segments: int, degree: int) -> np.ndarray:
@@ -102,4 +103,4 @@ def PlatformMotion_(T):
     return Impl
 
 
-PlatformMotion = PlatformMotion_[None]
+PlatformMotion = instantiate(PlatformMotion_)

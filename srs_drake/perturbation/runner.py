@@ -36,19 +36,23 @@ from srs_drake.perturbation.feedback_gains import (
     default_gains,
     load_feedback_gains,
 )
-from srs_drake.perturbation.integrate import integrate, integrate_sampled
-from srs_drake.perturbation.platform import RampAndHold
-from srs_drake.perturbation.simulate import (
+from srs_drake.perturbation.integrate import RADAU5, integrate
+from srs_drake.perturbation.jacobian import StructuredJacobian
+from srs_drake.perturbation.measures import measure_run
+from srs_drake.perturbation.options import (
     JOINTS,
     MAX_FEEDBACK_DELAY,
     REPORT_TIMES,
     STIFFNESS_ROTATION,
     PerturbationOptions,
-    PerturbationResult,
-    _platform_trajectory,
-    _post_process,
-    mgh_above_ankle,
     muscle_parameters_for,
+    platform_trajectory,
+)
+from srs_drake.perturbation.platform import RampAndHold
+from srs_drake.perturbation.result import PerturbationResult
+from srs_drake.perturbation.standing import (
+    mass_above_ankle,
+    mgh_above_ankle,
     posture_geometry,
     warn_if_out_of_balance,
 )
@@ -135,9 +139,7 @@ class PerturbationRunner:
 
         if options.feedback == "default":
             plant = self.setup.plant
-            context = plant.CreateDefaultContext()
-            mass = sum(plant.GetBodyByName(b).get_mass(context)
-                       for b in ("tibia_r", "femur_r", "pelvis", "torso"))
+            mass = mass_above_ankle(self.setup.model)
             g = float(np.linalg.norm(plant.gravity_field().gravity_vector()))
             gains = default_gains(params.names, self.ankle_torque_per_activation(params), mass, g)
         else:
@@ -214,9 +216,15 @@ class PerturbationRunner:
         """One forward simulation (``simulate_perturbation``'s doc), with the linear
         algebra on one thread: the stiff integration amplifies the last-bit differences
         between BLAS thread counts (6e-8 deg at 100 ms), and Dask workers run BLAS on one
-        thread, so every process computes the same numbers."""
+        thread, so every process computes the same numbers. scipy's BLAS (the radau5
+        path's LU factorizations) is loaded first: a library loaded inside the block is not
+        limited, so the first run of a process would otherwise factorize on every thread
+        (measured: its ankle angle change at 100 ms differed from every later run's by
+        2e-9 deg)."""
         from threadpoolctl import threadpool_limits
 
+        if options.integrator == RADAU5:
+            import scipy.linalg  # noqa: F401  (loads scipy's BLAS before the limit)
         with threadpool_limits(limits=1, user_api="blas"):
             return self._run(options, trajectory)
 
@@ -231,7 +239,7 @@ class PerturbationRunner:
         setup, context, scratch = self.setup_for(
             None if gains is None else gains.sample_period, held)
         if trajectory is None:  # the caller may have read and checked it already
-            trajectory = _platform_trajectory(options)
+            trajectory = platform_trajectory(options)
         baseline, balance = self.baseline(params, options)
         setup.diagram.SetDefaultContext(context)  # state and parameters, not the time
         context.SetTime(0.0)
@@ -257,27 +265,23 @@ class PerturbationRunner:
         n = int(round(options.duration / options.sample_period))
         grid = np.unique(np.concatenate([np.linspace(0.0, options.duration, n + 1),
                                          [t for t in REPORT_TIMES if t <= options.duration]]))
-        if gains is None:
-            run = integrate(setup.diagram, context, options.duration, grid, options.integrator,
-                            options.integrator_accuracy, options.max_step, scratch=scratch)
-        else:
-            run = integrate_sampled(setup.diagram, context, options.duration, grid,
-                                    gains.sample_period, options.integrator_accuracy,
-                                    options.max_step, scratch=scratch)
-        result = _post_process(setup, context, options, baseline, self.posture, params,
-                               run.times, run.states, eval_context=scratch)
+        run = integrate(setup.diagram, context, options.duration, grid, options.integrator,
+                        options.integrator_accuracy, options.max_step, scratch=scratch,
+                        sample_period=None if gains is None else gains.sample_period,
+                        jacobian=lambda rhs: StructuredJacobian(setup, rhs))
+        result = measure_run(setup, context, run, options, params, scratch,
+                             feedback=gains is not None)
+        result.baseline, result.posture = baseline, self.posture
         if gains is not None:
-            result.feedback = feedback_traces(setup, context, scratch, run, gains, params)
+            result.feedback["gains"] = gains
             result.feedback["held"] = held
             info = setup.model.description.meta["standing_posture"]
             result.feedback["measures"] = balance_summary(
                 result, float(info["com_anterior_of_ankle_m"]),
                 base_of_support(setup.model, self.posture))
-        result.integrator = run.report
         check_no_push(result.tendon_force, params.names, f"perturbation ({options.label()})",
                       result.time, error=MusclePushesError)
         result.integration_seconds = run.seconds
-        result.steps = run.steps
         result.ankle_stiffness_nm_per_rad = self.ankle_stiffness(params, baseline.activations)
         result.mgh = self.mgh
         result.ankle_stiffness_mgh = result.ankle_stiffness_nm_per_rad / result.mgh
@@ -302,26 +306,14 @@ def _start_feedback(setup, context, gains: FeedbackGains, baseline, params) -> N
     setup.com_kinematics.set_reference(com_context, x_onset)
 
 
-def feedback_traces(setup, context, scratch, run, gains: FeedbackGains, params) -> dict:
-    """Per sample: the COM displacement, velocity and acceleration relative to the
-    platform, the delayed signal the law saw, excitations and activations."""
-    n_t = run.times.size
-    out = {"com": np.zeros((n_t, 3)), "delayed_com": np.zeros((n_t, 3)),
-           "excitation": np.zeros((n_t, params.size)), "activation": np.zeros((n_t, params.size)),
-           "gains": gains}
-    scratch.SetTimeStateAndParametersFrom(context)
-    com_ctx = setup.com_kinematics.GetMyContextFromRoot(scratch)
-    delay_ctx = setup.delay.GetMyContextFromRoot(scratch)
-    law_ctx = setup.feedback.GetMyContextFromRoot(scratch)
-    act_ctx = setup.activation_dynamics.GetMyContextFromRoot(scratch)
-    for k, t in enumerate(run.times):
-        scratch.SetTime(t)
-        scratch.SetContinuousState(run.states[:, k])
-        scratch.SetDiscreteState(run.discrete_states[:, k])
-        out["com"][k] = setup.com_kinematics.get_output_port().Eval(com_ctx)
-        out["delayed_com"][k] = setup.delay.get_output_port().Eval(delay_ctx)
-        out["excitation"][k] = setup.feedback.get_output_port().Eval(law_ctx)
-        out["activation"][k] = setup.activation_dynamics.get_output_port().Eval(act_ctx)
-    com_x = setup.com_kinematics.GetMyContextFromRoot(context)
-    out["com_reference_m"] = float(com_x.get_numeric_parameter(0).GetAtIndex(0))
-    return out
+def simulate_perturbation(options: PerturbationOptions) -> PerturbationResult:
+    """One forward simulation (``PerturbationRunner.run``), by a fresh runner.
+    ``CompressiveForceError`` if any muscle's tendon force is negative at any sample (a
+    muscle never pushes)."""
+    start = time.perf_counter()
+    trajectory = platform_trajectory(options)  # a bad platform file before any build
+    segments = trajectory.get_number_of_segments()
+    runner = PerturbationRunner(options.model, platform_segments=max(segments, RAMP_SEGMENTS))
+    result = runner.run(options, trajectory)
+    result.total_seconds = time.perf_counter() - start  # the Diagram's build included
+    return result

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from srs_drake.cli_options import add_integrator_arguments, integrator_options
 from srs_drake.errors import SrsDrakeError
 from srs_drake.sweep.cells import SAMPLE_PERIOD
 
@@ -43,6 +44,7 @@ def _add_sweep(sub) -> None:
                    help="the sampling of each cell's response for its measures (default "
                    "5 ms; perturb samples every 1 ms; the angle changes at 50 and 100 ms do "
                    "not depend on it)")
+    add_integrator_arguments(p)
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N",
                        help="local Dask workers (default: the number of cores)")
@@ -81,6 +83,7 @@ def _run_sweep(args) -> int:
             "sample_period": args.sample_period}
     if args.feedback is not None:
         base["feedback"] = args.feedback
+    base.update(integrator_options(args))
     for cell in cells:  # every cell's options are checked before any runs
         PerturbationOptions(**{**base, **cell})
     if args.feedback not in (None, "default"):  # a gains file is read before any cell runs

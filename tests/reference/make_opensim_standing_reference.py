@@ -50,6 +50,18 @@ Run from the repository root::
 ``DIR`` defaults to ``<repo>/../shared/models``. It takes about 10 s. Besides
 ``opensim`` it uses pydrake (SNOPT, for the baseline activations) and, for the
 platform motion, ``srs_drake.perturbation.platform``.
+
+Timing, for the perturbation benchmark (``timed_integration``): the same model,
+baseline and initial state, and the wall-clock time of OpenSim's integration alone
+(``Manager.initialize`` and one ``Manager.integrate(0.1)``, no sampling or
+analysis), best of ``--repeat`` runs, printed as JSON; no file is written::
+
+    python tests/reference/make_opensim_standing_reference.py --time \
+        [--accuracy 1e-3] [--integrator RungeKuttaMerson] [--direction backward] [--repeat 3]
+
+The JSON also holds the integrator's steps and the ankle angle change at 0.1 s,
+next to ``reference.json``'s, to show it is the same experiment; a failed
+integration is reported in it (``error``), not raised.
 """
 
 from __future__ import annotations
@@ -521,15 +533,31 @@ def check_baseline(model, base: dict, posture: dict[str, float]) -> dict:
 # --------------------------------------------------------------------------
 # Forward simulation.
 # --------------------------------------------------------------------------
+def initial_state(model, base: dict, posture: dict[str, float]):
+    """The state at platform onset: the posture at rest, the muscles' tendon forces
+    at the baseline's static equilibrium, time 0."""
+    state = model.initSystem()
+    state.setTime(0.0)
+    set_posture(model, state, posture)
+    for name, f in zip(base["names"], base["normalized_tendon_force"]):
+        dgf(model, name).setNormalizedTendonForce(state, float(f))
+    return state
+
+
+def new_manager(model, accuracy: float = INTEGRATOR_ACCURACY, integrator: str = INTEGRATOR):
+    """An ``osim.Manager`` with the given integrator (a ``Manager.IntegratorMethod_``
+    name) and accuracy, every other setting OpenSim's default; not yet initialized."""
+    manager = osim.Manager(model)
+    manager.setIntegratorMethod(getattr(osim.Manager, f"IntegratorMethod_{integrator}"))
+    manager.setIntegratorAccuracy(accuracy)
+    return manager
+
+
 def simulate(model, base: dict, posture: dict[str, float], direction: str,
              accuracy: float = INTEGRATOR_ACCURACY) -> dict:
     names = base["names"]
     objs = [dgf(model, n) for n in names]
-    state = model.initSystem()
-    state.setTime(0.0)
-    set_posture(model, state, posture)
-    for m, f in zip(objs, base["normalized_tendon_force"]):
-        m.setNormalizedTendonForce(state, float(f))
+    state = initial_state(model, base, posture)
     fictitious = [osim.PrescribedForce.safeDownCast(f) for f in model.getForceSet()
                   if f.getConcreteClassName() == "PrescribedForce"]
     masses = np.array([model.getBodySet().get(f.getName().removesuffix(FICTITIOUS)).get_mass()
@@ -537,9 +565,7 @@ def simulate(model, base: dict, posture: dict[str, float], direction: str,
     trajectory, _ = platform_motion(direction)
     coordinates = model.getCoordinateSet()
 
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(getattr(osim.Manager, f"IntegratorMethod_{INTEGRATOR}"))
-    manager.setIntegratorAccuracy(accuracy)
+    manager = new_manager(model, accuracy)
     manager.initialize(state)
     n = int(round(DURATION * RATE)) + 1
     times = np.arange(n) / RATE
@@ -753,21 +779,13 @@ def file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--models-dir", type=Path, default=DEFAULT_MODELS_DIR,
-                        help=f"directory holding {MODEL_FILE} (default: {DEFAULT_MODELS_DIR})")
-    args = parser.parse_args()
-    source = (args.models_dir / MODEL_FILE).resolve()
-    if not source.is_file():
-        parser.error(f"model not found: {source}")
+def quiet_opensim() -> None:
     osim.Logger.removeFileSink()  # no opensim.log in the working directory
     osim.Logger.setLevelString("error")  # the model's missing .vtp meshes
-    start = time.perf_counter()
-    muscles, posture = package_inputs()
-    names = [m["name"] for m in muscles]
 
-    # Parameters: muscles.json against the OpenSim file (forces doubled there).
+
+def check_package_parameters(source: Path, muscles: list[dict]) -> None:
+    """muscles.json against the OpenSim file (forces doubled there)."""
     original = osim.Model(str(source))
     for p in muscles:
         m = original.getMuscles().get(p["name"])
@@ -777,9 +795,117 @@ def main() -> None:
         assert math.isclose(p["pennation_angle_at_optimal"],
                             m.getPennationAngleAtOptimalFiberLength()), p["name"]
 
-    # Baseline (platform at rest).
-    static_model = build_model(source, muscles, np.full(len(names), 0.05), None)
-    base = solve_baseline(static_model, muscles, posture)
+
+def least_effort_baseline(source: Path, muscles: list[dict], posture: dict[str, float]) -> dict:
+    """The baseline (platform at rest): ``solve_baseline`` on the model at 0.05 activations."""
+    static_model = build_model(source, muscles, np.full(len(muscles), 0.05), None)
+    return solve_baseline(static_model, muscles, posture)
+
+
+def timed_integration(direction: str = "backward", accuracy: float = 1e-3,
+                      integrator: str = INTEGRATOR, models_dir: Path = DEFAULT_MODELS_DIR,
+                      repeat: int = 3) -> dict:
+    """OpenSim's wall-clock time to integrate the 0.1 s perturbation, for a benchmark.
+
+    The model, baseline and initial state are made as ``main`` makes them (untimed).
+    Timed: only ``Manager.initialize(state)`` and one ``Manager.integrate(0.1)`` on a
+    fresh copy of the initial state and a fresh Manager (``new_manager``: OpenSim's
+    defaults but the integrator and accuracy), without the 1 ms sampling or any
+    analysis of ``simulate``; the best of ``repeat`` runs. ``steps``: the integrator's
+    successful steps in the best run (the Manager records the state after each: its
+    states table less the initial row; Python cannot reach the SimTK integrator's own
+    counters). The ankle angle change at 0.1 s checks the experiment against
+    ``reference.json`` (``directions.<d>.angle_change_deg.ankle.100ms``, made at
+    accuracy 1e-9, integrating to every 1 ms sample), whose value is
+    ``reference_ankle_angle_change_deg_at_0.1`` when the fixture exists.
+
+    When the integrator fails (SimTK raises), the result says so rather than raising:
+    ``seconds`` is None, ``error`` the message's first lines, ``failed_at_s`` the
+    time of the last step taken, ``seconds_to_failure`` the time spent.
+    """
+    if direction not in DIRECTIONS:
+        raise ValueError(f"direction must be one of {DIRECTIONS}, not {direction!r}")
+    if not hasattr(osim.Manager, f"IntegratorMethod_{integrator}"):
+        raise ValueError(f"OpenSim has no integrator {integrator!r}")
+    source = (Path(models_dir) / MODEL_FILE).resolve()
+    if not source.is_file():
+        raise FileNotFoundError(f"model not found: {source}")
+    quiet_opensim()
+    muscles, posture = package_inputs()
+    check_package_parameters(source, muscles)
+    base = least_effort_baseline(source, muscles, posture)
+    model = build_model(source, muscles, base["activations"], direction)
+    state0 = initial_state(model, base, posture)
+    ankle = model.getCoordinateSet().get(JOINTS["ankle"])
+    ankle0 = ankle.getValue(state0)
+    out = {"seconds": None, "all_seconds": [], "integrator": integrator,
+           "accuracy": accuracy, "steps": None, "direction": direction,
+           "duration_s": DURATION, "opensim_version": osim.GetVersionAndDate(),
+           "ankle_angle_change_deg_at_0.1": None}
+    fixture = OUT_DIR / "reference.json"
+    if fixture.is_file():
+        reference = json.loads(fixture.read_text())
+        out["reference_ankle_angle_change_deg_at_0.1"] = (
+            reference["directions"][direction]["angle_change_deg"]["ankle"]["100ms"])
+    runs = []
+    for _ in range(max(1, int(repeat))):
+        state = osim.State(state0)
+        manager = new_manager(model, accuracy, integrator)
+        tic = time.perf_counter()
+        try:
+            manager.initialize(state)
+            final = manager.integrate(DURATION)
+        except RuntimeError as error:
+            seconds = time.perf_counter() - tic
+            table = manager.getStatesTable()
+            rows = int(table.getNumRows())
+            out.update(error="\n".join(str(error).splitlines()[:4]),
+                       failed_at_s=float(table.getIndependentColumn()[rows - 1]) if rows else 0.0,
+                       seconds_to_failure=seconds, steps=max(rows - 1, 0))
+            return out
+        seconds = time.perf_counter() - tic
+        assert abs(final.getTime() - DURATION) < 1e-12, final.getTime()
+        runs.append((seconds, int(manager.getStatesTable().getNumRows()) - 1,
+                     math.degrees(ankle.getValue(final) - ankle0)))
+    best = min(range(len(runs)), key=lambda i: runs[i][0])
+    out.update({"seconds": runs[best][0], "all_seconds": [r[0] for r in runs],
+                "steps": runs[best][1], "ankle_angle_change_deg_at_0.1": runs[best][2]})
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--models-dir", type=Path, default=DEFAULT_MODELS_DIR,
+                        help=f"directory holding {MODEL_FILE} (default: {DEFAULT_MODELS_DIR})")
+    timing = parser.add_argument_group(
+        "timing (--time): print timed_integration's result as JSON, write no file")
+    timing.add_argument("--time", action="store_true",
+                        help="time OpenSim's integration of the 0.1 s perturbation instead")
+    timing.add_argument("--accuracy", type=float, default=1e-3,
+                        help="integrator accuracy (default: 1e-3)")
+    timing.add_argument("--integrator", default=INTEGRATOR,
+                        choices=sorted(n.removeprefix("IntegratorMethod_")
+                                       for n in dir(osim.Manager)
+                                       if n.startswith("IntegratorMethod_")),
+                        help=f"osim.Manager integrator method (default: {INTEGRATOR})")
+    timing.add_argument("--direction", choices=DIRECTIONS, default="backward",
+                        help="platform direction (default: backward)")
+    timing.add_argument("--repeat", type=int, default=3,
+                        help="timed runs, the best reported (default: 3)")
+    args = parser.parse_args()
+    source = (args.models_dir / MODEL_FILE).resolve()
+    if not source.is_file():
+        parser.error(f"model not found: {source}")
+    if args.time:
+        print(json.dumps(timed_integration(args.direction, args.accuracy, args.integrator,
+                                           args.models_dir, args.repeat), indent=1))
+        return
+    quiet_opensim()
+    start = time.perf_counter()
+    muscles, posture = package_inputs()
+    names = [m["name"] for m in muscles]
+    check_package_parameters(source, muscles)
+    base = least_effort_baseline(source, muscles, posture)
     model0 = build_model(source, muscles, base["activations"], None)
     check = check_baseline(model0, base, posture)
     check["source"] = check_against_source(source, model0, posture, names)

@@ -24,8 +24,8 @@ from __future__ import annotations
 import cProfile
 import importlib.util
 import json
-import subprocess
 import pstats
+import subprocess
 import sys
 from pathlib import Path
 

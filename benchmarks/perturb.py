@@ -6,7 +6,7 @@ In one process, for 100 ms of the SRS cell (standing2d, SRS on, kT x1, backward)
    scipy's Radau IIA, at accuracy 1e-3, with the Diagram's structured Jacobian) and, as
    ratios to it: the same with plain forward-difference Jacobians (scipy's own), the same
    cell without SRS, radau5 at 1e-6 (the convergence reference), and Drake's radau3 in its
-   Simulator at targets 1e-3, 1e-4 and 1e-6: the README's table of accuracy settings
+   Simulator at targets 1e-3 and 1e-4 (at 1e-6 its steps collapse: README): the README's table of accuracy settings
    against error (the largest relative difference of the three joints' angle changes at
    100 ms from radau5 at 1e-6) and time;
 2. when ``opensim`` is importable (OpenSim 4.6; e.g. a venv with opensim and this
@@ -132,7 +132,7 @@ def main() -> None:
                                           integrator_accuracy=1e-6), repeat=2)
     drake = {acc: best_of(PerturbationOptions(direction="backward", srs=True,
                                               integrator="radau3", integrator_accuracy=acc),
-                          repeat=2) for acc in (1e-3, 1e-4, 1e-6)}
+                          repeat=2) for acc in (1e-3, 1e-4)}
     base = r_srs.integration_seconds
     print("Perturbed standing, 100 ms simulated, SRS, backward (integration time, best of 3)")
     print(f"  radau5 at 1e-3 (default):        {base:.3f} s, {r_srs.steps} steps, "

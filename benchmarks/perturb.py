@@ -6,9 +6,9 @@ In one process, for 100 ms of the SRS cell (standing2d, SRS on, kT x1, backward)
    scipy's Radau IIA, at accuracy 1e-3, with the Diagram's structured Jacobian) and, as
    ratios to it: the same with plain forward-difference Jacobians (scipy's own), the same
    cell without SRS, radau5 at 1e-6 (the convergence reference), and Drake's radau3 in its
-   Simulator at targets 1e-3 and 1e-4 (at 1e-6 its steps collapse: README): the README's table of accuracy settings
-   against error (the largest relative difference of the three joints' angle changes at
-   100 ms from radau5 at 1e-6) and time;
+   Simulator at targets 1e-3 and 1e-4 (at 1e-6 its steps collapse: README): the
+   README's table of accuracy settings against error (the largest relative difference of
+   the three joints' angle changes at 100 ms from radau5 at 1e-6) and time;
 2. when ``opensim`` is importable (OpenSim 4.6; e.g. a venv with opensim and this
    package), OpenSim's time on the same experiment without SRS, from
    ``tests/reference/make_opensim_standing_reference.py``'s ``timed_integration`` (its

@@ -90,8 +90,9 @@ def whole_trials_section(opts, progress) -> tuple[list[str], dict]:
             s = outcome.solution
             moco["srs" if srs else "no_srs"] = correlations(s.times, s.activations,
                                                             outcome.trial.muscles, reference)
-        moco["mocoinverse_solve_seconds"] = reference["summary"].get("tol1e-4", {}).get(
-            "solve_seconds")
+        # summary.json keeps each solve under "runs" (make_mocoinverse_walking_reference.py)
+        moco["mocoinverse_solve_seconds"] = reference["summary"].get("runs", {}).get(
+            "tol1e-4", {}).get("solve_seconds")
     emg_rows = []
     for srs in plan.whole_walking_srs if plan.whole_moco_walk else ():
         progress(f"whole trial: Moco walking example, time-varying, "

@@ -3,9 +3,8 @@
 In one process, for 100 ms of the SRS cell (standing2d, SRS on, kT x1, backward):
 
 1. integration time (the integrator's calls only), best of three, of the default (radau5,
-   scipy's Radau IIA, at accuracy 1e-3, scipy's own finite-difference Jacobian) and, as
-   ratios to it: the same with the Diagram's structured Jacobian (feedback runs use it),
-   the same
+   scipy's Radau IIA, at accuracy 1e-3, with the Diagram's structured Jacobian) and, as
+   ratios to it: the same with scipy's own finite-difference Jacobian, the same
    cell without SRS, radau5 at 1e-6 (the convergence reference), and Drake's radau3 in its
    Simulator at targets 1e-3 and 1e-4 (at 1e-6 its steps collapse: README): the
    README's table of accuracy settings against error (the largest relative difference of
@@ -84,28 +83,22 @@ def profile(options: PerturbationOptions) -> tuple[list[tuple[str, float]], floa
     return rows, result.integration_seconds
 
 
-def structured_jacobian(options: PerturbationOptions):
-    """The run of ``options`` with the Diagram's structured Jacobian (``perturbation
-    .jacobian``; the default with a delay line), best of three."""
+def plain_jacobian(options: PerturbationOptions):
+    """The run of ``options`` with scipy's own forward differences over every state (no
+    structured Jacobian), best of three."""
     from srs_drake.perturbation import runner as runner_module
-    from srs_drake.perturbation.jacobian import StructuredJacobian
 
     original = runner_module.integrate
 
-    def integrate(diagram, *args, **kwargs):
-        setup = next(s for s in [runner.setup] if s.diagram is diagram)
-        kwargs["jacobian"] = lambda rhs: StructuredJacobian(setup, rhs)
-        return original(diagram, *args, **kwargs)
+    def integrate(*args, **kwargs):
+        kwargs["jacobian"] = None
+        return original(*args, **kwargs)
 
-    from srs_drake.perturbation.runner import PerturbationRunner
-
-    runner = PerturbationRunner(options.model)
     runner_module.integrate = integrate
     try:
-        runs = [runner.run(options) for _ in range(3)]
+        return best_of(options)
     finally:
         runner_module.integrate = original
-    return min(runs, key=lambda r: r.integration_seconds)
 
 
 def error_against(result, reference) -> float:
@@ -133,7 +126,7 @@ def opensim_times() -> list[dict] | None:
 def main() -> None:
     srs = PerturbationOptions(direction="backward", srs=True)
     r_srs = best_of(srs)
-    r_structured = structured_jacobian(srs)
+    r_plain_jac = plain_jacobian(srs)
     r_nosrs = best_of(PerturbationOptions(direction="backward", srs=False))
     r_tight = best_of(PerturbationOptions(direction="backward", srs=True,
                                           integrator_accuracy=1e-6), repeat=2)
@@ -147,11 +140,11 @@ def main() -> None:
           f"({r_srs.integrator['jacobian_derivative_evaluations']} for "
           f"{r_srs.integrator['jacobian_evaluations']} Jacobians); whole "
           f"simulate_perturbation call {r_srs.total_seconds:.3f} s")
-    print(f"  same, structured Jacobian:       {r_structured.integration_seconds:.3f} s "
-          f"({r_structured.integrator['derivative_evaluations']} evaluations, "
-          f"{r_structured.integrator['jacobian_derivative_evaluations']} for "
-          f"{r_structured.integrator['jacobian_evaluations']} Jacobians; "
-          f"ratio {r_structured.integration_seconds / base:.2f})")
+    print(f"  same, scipy's own Jacobian:      {r_plain_jac.integration_seconds:.3f} s "
+          f"({r_plain_jac.integrator['derivative_evaluations']} evaluations, "
+          f"{r_plain_jac.integrator['jacobian_derivative_evaluations']} for "
+          f"{r_plain_jac.integrator['jacobian_evaluations']} Jacobians; "
+          f"ratio {r_plain_jac.integration_seconds / base:.2f})")
     print(f"  same without SRS:                {r_nosrs.integration_seconds:.3f} s "
           f"({r_nosrs.steps} steps; ratio {r_nosrs.integration_seconds / base:.2f})")
     print()

@@ -268,11 +268,7 @@ class PerturbationRunner:
         run = integrate(setup.diagram, context, options.duration, grid, options.integrator,
                         options.integrator_accuracy, options.max_step, scratch=scratch,
                         sample_period=None if gains is None else gains.sample_period,
-                        # With a delay line the structured Jacobian replaces forward
-                        # differences over every state (11 evaluations against 26); without
-                        # one scipy's own differences were faster (benchmarks/perturb.py).
-                        jacobian=None if gains is None
-                        else (lambda rhs: StructuredJacobian(setup, rhs)))
+                        jacobian=lambda rhs: StructuredJacobian(setup, rhs))
         result = measure_run(setup, context, run, options, params, scratch,
                              feedback=gains is not None)
         result.baseline, result.posture = baseline, self.posture

@@ -90,13 +90,12 @@ class StructuredJacobian:
             yj[j] += h[j]
             J[:, j] = (rhs(t, yj) - f0) / h[j]
         groups = [self.tendon] + ([self.activation] if self.activation is not None else [])
-        rows = [self.tendon] + ([self.activation] if self.activation is not None else [])
         for cols in groups:
             yg = y.copy()
             yg[cols] += h[cols]
             df = rhs(t, yg) - f0
             idx = np.arange(cols.start, cols.stop)
-            for block in rows:  # each muscle's rates depend on its own state in the group
+            for block in groups:  # each muscle's rates depend on its own state in the group
                 J[np.arange(block.start, block.stop), idx] = df[block] / h[cols]
         J[self.v_rows, self.tendon] = G @ (R.T * self.max_isometric_force)
         return J
